@@ -1,0 +1,348 @@
+"""Tests for usv_rl.dynamics against hand computations and an independent numpy/scipy oracle."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import torch
+from scipy.integrate import solve_ivp
+
+from usv_rl.dynamics import (
+    Fossen3DOFParams,
+    KinematicParams,
+    fossen_rhs,
+    fossen_step,
+    fossen_step_to_refs,
+    heading_surge_controller,
+    kinematic_step,
+    wrap_angle,
+)
+from usv_rl.errors import UsvConfigError
+
+F64 = torch.float64
+
+# ----------------------------------------------------------------------------- oracle (numpy)
+# Written from the paper's matrices (eqs. 9-15, Table 3, section 3), not from usv_rl.dynamics.
+
+
+def oracle_rhs(t: float, state: np.ndarray, tau: np.ndarray, p: Fossen3DOFParams) -> np.ndarray:
+    """d/dt of state = (x, y, psi, u, v, r) with eta_dot = R nu + V_c, M nu_dot = sum of forces."""
+    x, y, psi, u, v, r = state
+    nu = np.array([u, v, r])
+    rot = np.array(
+        [[math.cos(psi), -math.sin(psi), 0.0], [math.sin(psi), math.cos(psi), 0.0], [0, 0, 1.0]]
+    )
+    mass = np.array([[p.m11, 0, 0], [0, p.m22, p.m23], [0, p.m32, p.m33]])
+    damping = np.array([[p.d11, 0, 0], [0, p.d22, p.d23], [0, p.d32, p.d33]])
+    c13 = -(p.m22 * v + p.m23 * r)
+    c23 = p.m11 * u
+    coriolis = np.array([[0, 0, c13], [0, 0, c23], [-c13, -c23, 0]])
+    on = p.disturbances
+    current = np.zeros(3)
+    if on and p.current:
+        a = math.radians(p.current_toward_deg)
+        current[:2] = p.current_speed_mps * np.array([math.cos(a), math.sin(a)])
+    eta_dot = rot @ nu + current
+    force = np.array(tau, dtype=float) - coriolis @ nu - damping @ nu
+    if on and p.wave:
+        phase = 0.001 * t + np.array([0.3, 0.1, 0.2]) * math.pi
+        force += p.wave_gain * np.array(
+            [math.sin(phase[0]), math.cos(phase[1]), math.sin(phase[2])]
+        )
+    if on and p.wind:
+        a = math.radians(p.wind_from_deg) + math.pi
+        apparent = p.wind_speed_mps * np.array([math.cos(a), math.sin(a)]) - eta_dot[:2]
+        body = rot[:2, :2].T @ apparent
+        speed = np.linalg.norm(apparent)
+        force += speed * np.array(
+            [p.wind_drag_x * body[0], p.wind_drag_y * body[1], p.wind_drag_n * body[1]]
+        )
+    return np.concatenate([eta_dot, np.linalg.solve(mass, force)])
+
+
+def oracle_controller(state: np.ndarray, psi_ref: float, u_ref: float, p: Fossen3DOFParams):
+    """Surge feed-forward + P; heading PD with exact model cancellation of the yaw terms."""
+    _, _, psi, u, v, r = state
+    tau_u = p.d11 * u_ref + p.m11 * p.kp_surge * (u_ref - u)
+    err = (psi_ref - psi + math.pi) % (2 * math.pi) - math.pi
+    r_dot_want = p.kp_heading * err - p.kd_heading * r
+    # Solve M nu_dot = tau - C nu - D nu for tau_r given r_dot = r_dot_want and tau_v = 0.
+    nu = np.array([u, v, r])
+    mass = np.array([[p.m11, 0, 0], [0, p.m22, p.m23], [0, p.m32, p.m33]])
+    damping = np.array([[p.d11, 0, 0], [0, p.d22, p.d23], [0, p.d32, p.d33]])
+    c13, c23 = -(p.m22 * v + p.m23 * r), p.m11 * u
+    coriolis = np.array([[0, 0, c13], [0, 0, c23], [-c13, -c23, 0]])
+    g = -(coriolis @ nu + damping @ nu)
+    minv = np.linalg.inv(mass)
+    # r_dot = minv[2,1] * g_v + minv[2,2] * (tau_r + g_r)
+    tau_r = (r_dot_want - minv[2, 1] * g[1]) / minv[2, 2] - g[2]
+    return np.array(
+        [np.clip(tau_u, -p.tau_u_max, p.tau_u_max), 0.0, np.clip(tau_r, -p.tau_r_max, p.tau_r_max)]
+    )
+
+
+def solve(state0, t0, t1, tau, p):
+    """Integrate the oracle with constant tau to rtol 1e-9."""
+    sol = solve_ivp(oracle_rhs, (t0, t1), state0, args=(tau, p), rtol=1e-9, atol=1e-11)
+    assert sol.success
+    return sol.y[:, -1]
+
+
+def to_state(eta: torch.Tensor, nu: torch.Tensor) -> np.ndarray:
+    return torch.cat((eta, nu), dim=-1).numpy()
+
+
+def coupled_params(**kw) -> Fossen3DOFParams:
+    """Table 3 plus non-zero off-diagonal terms, so every entry of M, C, D is exercised."""
+    base = dict(m23=0.6, m32=0.4, d23=0.3, d32=0.2, wind_drag_n=0.004)
+    base.update(kw)
+    return Fossen3DOFParams(**base)
+
+
+# ----------------------------------------------------------------------------- kinematic model
+
+
+def test_wrap_angle_interval():
+    x = torch.tensor([math.pi, -math.pi, 3 * math.pi, -1.5 * math.pi, 0.1, 7.0], dtype=F64)
+    expected = [math.pi, math.pi, math.pi, 0.5 * math.pi, 0.1, 7.0 - 2 * math.pi]
+    assert wrap_angle(x).tolist() == pytest.approx(expected, abs=1e-12)
+
+
+def test_kinematic_turn_then_advance():
+    pos = torch.tensor([[10.0, 20.0]], dtype=F64)
+    pos1, head1, dpsi = kinematic_step(
+        pos, torch.zeros(1, dtype=F64), torch.ones(1, dtype=F64), None, KinematicParams()
+    )
+    c30, s30 = math.sqrt(3) / 2, 0.5
+    assert dpsi.item() == pytest.approx(math.pi / 6)
+    assert head1.item() == pytest.approx(math.pi / 6)
+    assert pos1[0].tolist() == pytest.approx([10 + 5 * c30, 20 + 5 * s30])
+
+
+def test_kinematic_speed_scaling_and_clipping():
+    p = KinematicParams(speed_control=True)
+    n = 5
+    speed = torch.tensor([-1.0, 0.0, 1.0, -7.0, 3.0], dtype=F64)
+    steer = torch.tensor([0.0, 0.0, 0.0, 5.0, -9.0], dtype=F64)
+    pos1, head1, dpsi = kinematic_step(
+        torch.zeros(n, 2, dtype=F64), torch.zeros(n, dtype=F64), steer, speed, p
+    )
+    dist = torch.linalg.vector_norm(pos1, dim=-1).tolist()
+    assert dist == pytest.approx([1.0, 3.0, 5.0, 1.0, 5.0])  # 5 * (0.2 + 0.8 * (s + 1) / 2)
+    assert dpsi.tolist() == pytest.approx([0, 0, 0, math.pi / 6, -math.pi / 6])
+    # speed ignored without speed control
+    pos2, _, _ = kinematic_step(
+        torch.zeros(n, 2, dtype=F64), torch.zeros(n, dtype=F64), steer, speed, KinematicParams()
+    )
+    assert torch.linalg.vector_norm(pos2, dim=-1).tolist() == pytest.approx([5.0] * n)
+
+
+def test_kinematic_heading_wraps():
+    head0 = torch.tensor([math.radians(170.0), math.radians(-170.0)], dtype=F64)
+    steer = torch.tensor([1.0, -1.0], dtype=F64)
+    pos1, head1, _ = kinematic_step(
+        torch.zeros(2, 2, dtype=F64), head0, steer, None, KinematicParams()
+    )
+    assert head1.tolist() == pytest.approx([math.radians(-160.0), math.radians(160.0)])
+    assert pos1[0].tolist() == pytest.approx(
+        [5 * math.cos(math.radians(200)), 5 * math.sin(math.radians(200))]
+    )
+
+
+def test_kinematic_keeps_dtype():
+    out = kinematic_step(torch.zeros(3, 2), torch.zeros(3), torch.ones(3), None, KinematicParams())
+    assert all(t.dtype == torch.float32 for t in out)
+
+
+# ----------------------------------------------------------------------------- Fossen: oracle
+
+
+@pytest.mark.parametrize("disturbances", [False, True])
+def test_rhs_matches_oracle_pointwise(disturbances):
+    p = coupled_params(disturbances=disturbances)
+    gen = torch.Generator().manual_seed(0)
+    eta = torch.randn(6, 3, generator=gen, dtype=F64) * torch.tensor([50.0, 50.0, 2.0], dtype=F64)
+    nu = torch.randn(6, 3, generator=gen, dtype=F64)
+    tau = torch.randn(6, 3, generator=gen, dtype=F64) * 5
+    t = torch.linspace(0.0, 3000.0, 6, dtype=F64)
+    eta_dot, nu_dot = fossen_rhs(eta, nu, tau, t, p)
+    for i in range(6):
+        want = oracle_rhs(t[i].item(), to_state(eta[i], nu[i]), tau[i].numpy(), p)
+        got = torch.cat((eta_dot[i], nu_dot[i])).numpy()
+        np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("disturbances", [False, True])
+def test_rk4_step_matches_solve_ivp_constant_tau(disturbances):
+    # Zero controller gains: the controller outputs the constant tau = (d11 * u_ref, 0, 0).
+    p = coupled_params(
+        disturbances=disturbances,
+        kp_surge=0.0,
+        kp_heading=0.0,
+        kd_heading=0.0,
+        yaw_compensation=False,
+        dt_s=8.0,
+        n_substeps=160,
+    )
+    eta0 = torch.tensor([[3.0, -2.0, 0.4]], dtype=F64)
+    nu0 = torch.tensor([[1.0, 0.1, 0.05]], dtype=F64)
+    u_ref = torch.tensor([1.5], dtype=F64)
+    t0 = 1000.0
+    eta1, nu1, t1, _ = fossen_step_to_refs(eta0, nu0, t0, eta0[:, 2], u_ref, p)
+    assert t1.item() == pytest.approx(t0 + 8.0)
+    want = solve(to_state(eta0, nu0)[0], t0, t0 + 8.0, np.array([p.d11 * 1.5, 0, 0]), p)
+    got = to_state(eta1, nu1)[0]
+    np.testing.assert_allclose(got, want, rtol=1e-4, atol=1e-6)
+
+
+def test_closed_loop_step_matches_oracle_zero_order_hold():
+    # Oracle: controller evaluated at each sub-step start, then held while solve_ivp integrates.
+    p = coupled_params(n_substeps=200)
+    eta0 = torch.tensor([[0.0, 0.0, 0.3]], dtype=F64)
+    nu0 = torch.tensor([[2.0, 0.0, 0.0]], dtype=F64)
+    steer, speed = torch.tensor([0.8], dtype=F64), torch.tensor([0.2], dtype=F64)
+    eta1, nu1, _, travelled = fossen_step(eta0, nu0, 0.0, steer, speed, p)
+    psi_ref = 0.3 + 0.8 * math.radians(30.0)
+    u_ref = 2.5 * (0.2 + 0.8 * 1.2 / 2)
+    state, h, chord = to_state(eta0, nu0)[0], p.dt_s / p.n_substeps, 0.0
+    for k in range(p.n_substeps):
+        new = solve(state, k * h, (k + 1) * h, oracle_controller(state, psi_ref, u_ref, p), p)
+        chord += math.hypot(new[0] - state[0], new[1] - state[1])
+        state = new
+    got = to_state(eta1, nu1)[0]
+    np.testing.assert_allclose(got, state, rtol=1e-4, atol=1e-5)
+    assert travelled.item() == pytest.approx(chord, rel=1e-4)
+
+
+# ----------------------------------------------------------------------------- Fossen: physics
+
+
+def test_steady_surge_speed_is_tau_over_d11():
+    p = Fossen3DOFParams(disturbances=False, kp_surge=0.0, kp_heading=0.0, kd_heading=0.0)
+    eta, nu = torch.zeros(1, 3, dtype=F64), torch.zeros(1, 3, dtype=F64)
+    tau_u = 6.0  # the controller's feed-forward d11 * u_ref with u_ref = tau_u / d11
+    t = 0.0
+    for _ in range(20):  # 200 s = 42 surge time constants m11 / d11
+        eta, nu, t, _ = fossen_step_to_refs(
+            eta, nu, t, torch.zeros(1, dtype=F64), torch.tensor([tau_u / p.d11], dtype=F64), p
+        )
+    assert nu[0].tolist() == pytest.approx([tau_u / 4.0, 0.0, 0.0], abs=1e-9)
+    assert eta[0, 1].item() == pytest.approx(0.0, abs=1e-12)
+
+
+@pytest.mark.parametrize("disturbances", [False, True])
+def test_controller_converges_to_references(disturbances):
+    p = Fossen3DOFParams(disturbances=disturbances)
+    eta = torch.zeros(2, 3, dtype=F64)
+    nu = torch.zeros(2, 3, dtype=F64)
+    psi_ref = torch.tensor([1.0, -2.5], dtype=F64)
+    u_ref = torch.tensor([2.0, 1.0], dtype=F64)
+    t = 0.0
+    for _ in range(6):
+        eta, nu, t, _ = fossen_step_to_refs(eta, nu, t, psi_ref, u_ref, p)
+    heading_err = wrap_angle(eta[:, 2] - psi_ref).abs()
+    surge_err = (nu[:, 0] - u_ref).abs()
+    if disturbances:  # P-only loops: small steady offsets against waves and wind
+        assert heading_err.max().item() < math.radians(3.0)
+        assert surge_err.max().item() < 0.3
+    else:
+        assert heading_err.max().item() < 1e-4
+        assert surge_err.max().item() < 1e-4
+        assert nu[:, 2].abs().max().item() < 1e-4
+
+
+def test_current_alone_drifts_boat_west():
+    p = Fossen3DOFParams(wave=False, wind=False)
+    eta = torch.tensor([[100.0, 50.0, 0.7]], dtype=F64)
+    nu = torch.zeros(1, 3, dtype=F64)
+    eta1, nu1, t1, travelled = fossen_step_to_refs(
+        eta, nu, 0.0, eta[:, 2], torch.zeros(1, dtype=F64), p
+    )
+    assert eta1[0].tolist() == pytest.approx([100.0 - 0.5 * p.dt_s, 50.0, 0.7], abs=1e-12)
+    assert nu1.abs().max().item() == 0.0
+    assert travelled.item() == pytest.approx(0.5 * p.dt_s)
+
+
+def test_wind_from_north_pushes_south():
+    p = Fossen3DOFParams(wave=False, current=False)
+    eta, nu = torch.zeros(1, 3, dtype=F64), torch.zeros(1, 3, dtype=F64)  # heading east
+    _, nu_dot = fossen_rhs(eta, nu, torch.zeros(1, 3, dtype=F64), 0.0, p)
+    assert nu_dot[0, 0].item() == pytest.approx(0.0, abs=1e-15)
+    assert nu_dot[0, 1].item() == pytest.approx(-p.wind_drag_y * 64.0 / p.m22)
+
+
+def test_controller_is_underactuated_and_clipped():
+    p = Fossen3DOFParams()
+    nu = torch.tensor([[0.0, 0.0, 0.0], [5.0, 1.0, -1.0]], dtype=F64)
+    tau = heading_surge_controller(
+        nu,
+        torch.zeros(2, dtype=F64),
+        torch.tensor([3.0, -3.0], dtype=F64),
+        torch.tensor([100.0, 0.0], dtype=F64),
+        p,
+    )
+    assert tau[:, 1].abs().max().item() == 0.0
+    assert tau[:, 0].tolist() == pytest.approx([p.tau_u_max, -p.tau_u_max])
+    assert tau[:, 2].abs().max().item() <= p.tau_r_max
+
+
+def test_fossen_batch_independence_and_dtype():
+    p = Fossen3DOFParams()
+    gen = torch.Generator().manual_seed(1)
+    n = 5
+    eta = torch.randn(n, 3, generator=gen, dtype=F64)
+    nu = torch.rand(n, 3, generator=gen, dtype=F64)
+    steer = torch.rand(n, generator=gen, dtype=F64) * 2 - 1
+    speed = torch.rand(n, generator=gen, dtype=F64) * 2 - 1
+    t = torch.rand(n, generator=gen, dtype=F64) * 100
+    batch = fossen_step(eta, nu, t, steer, speed, p)
+    perm = torch.tensor([3, 0, 4, 1, 2])
+    permuted = fossen_step(eta[perm], nu[perm], t[perm], steer[perm], speed[perm], p)
+    for i in range(n):
+        alone = fossen_step(
+            eta[i : i + 1], nu[i : i + 1], t[i : i + 1], steer[i : i + 1], speed[i : i + 1], p
+        )
+        for b, a in zip(batch, alone, strict=True):
+            torch.testing.assert_close(b[i : i + 1], a, rtol=1e-12, atol=1e-12)
+    for b, q in zip(batch, permuted, strict=True):
+        torch.testing.assert_close(b[perm], q, rtol=1e-12, atol=1e-12)
+    out32 = fossen_step(eta.float(), nu.float(), 0.0, steer.float(), None, p)
+    assert all(x.dtype == torch.float32 for x in out32)
+
+
+def test_full_speed_step_covers_about_25_m():
+    p = Fossen3DOFParams(disturbances=False)
+    eta = torch.zeros(1, 3, dtype=F64)
+    nu = torch.tensor([[p.u_max_mps, 0.0, 0.0]], dtype=F64)
+    _, _, _, travelled = fossen_step(eta, nu, 0.0, torch.zeros(1, dtype=F64), None, p)
+    assert travelled.item() == pytest.approx(25.0, rel=1e-9)
+
+
+# ----------------------------------------------------------------------------- config errors
+
+
+@pytest.mark.parametrize(
+    ("cls", "fields", "named"),
+    [
+        (KinematicParams, {"step_cells": 0.0}, "kinematic.step_cells: 0.0"),
+        (KinematicParams, {"min_speed_fraction": 1.5}, "kinematic.min_speed_fraction: 1.5"),
+        (Fossen3DOFParams, {"m11": -1.0}, "fossen.m11: -1.0"),
+        (Fossen3DOFParams, {"n_substeps": 0}, "fossen.n_substeps: 0"),
+        (Fossen3DOFParams, {"kd_heading": 50.0}, "fossen.kd_heading: 50.0"),
+        (Fossen3DOFParams, {"m23": 100.0, "m32": 100.0}, "fossen.m22*m33-m23*m32"),
+    ],
+)
+def test_bad_params_raise_config_error(cls, fields, named):
+    with pytest.raises(UsvConfigError) as info:
+        cls(**fields)
+    message = str(info.value)
+    assert "\n" not in message
+    assert message.startswith(named)
+
+
+def test_params_replace_revalidates():
+    with pytest.raises(UsvConfigError):
+        replace(Fossen3DOFParams(), dt_s=-1.0)

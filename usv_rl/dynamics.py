@@ -1,0 +1,384 @@
+"""Boat motion: the paper's kinematic grid step and the Fossen 3-DOF model (section 2.2, Table 3).
+
+Kinematic step (section 3.3, eq. 17), positions in cells, headings in radians from +x (CCW):
+    dpsi = steer * max_turn,   psi' = wrap(psi + dpsi),   p' = p + d * (cos psi', sin psi')
+    d = step_cells, or with speed control step_cells * (f_min + (1 - f_min) * (speed + 1) / 2)
+
+Fossen 3-DOF model, eta = (x, y, psi) in metres/radians (world), nu = (u, v, r) relative to water:
+    (9)  eta_dot = R(psi) nu + V_c          (the current V_c advects the boat; nu is relative)
+    (10) M nu_dot = tau + tau_w + tau_wind - C(nu) nu - D nu,   tau = (tau_u, 0, tau_r)
+    (11) R(psi) = [[cos, -sin, 0], [sin, cos, 0], [0, 0, 1]]
+    (12) M = [[m11, 0, 0], [0, m22, m23], [0, m32, m33]]
+    (13) C(nu) = [[0, 0, C13], [0, 0, C23], [-C13, -C23, 0]],  C13 = -(m22 v + m23 r),  C23 = m11 u
+    (15) D = [[d11, 0, 0], [0, d22, d23], [0, d32, d33]]
+Eq. 13 prints C13 = -m22 v - m23 v and eq. 14 prints -(m22 + m23) v; both are typos for the
+standard Fossen term -(m22 v + m23 r) used here (identical while m23 = 0, as in Table 3).
+Disturbances (section 3, Table 3), each switchable:
+    waves    tau_w = gain * (sin(0.001 t + 0.3 pi), cos(0.001 t + 0.1 pi), sin(0.001 t + 0.2 pi))
+    current  V_c = 0.5 m/s flowing east -> west, i.e. toward -x
+    wind     8 m/s from the north (toward -y); quadratic drag on the apparent wind
+             V_r = V_wind - eta_dot_xy, resolved in the body frame (b):
+             X = c_x |V_r| V_r,x^b,  Y = c_y |V_r| V_r,y^b,  N = c_n |V_r| V_r,y^b
+(Hydrodynamics act on the water-relative nu; for a constant, irrotational current this is the
+usual relative-velocity form of Fossen's model.)
+Controller (re-evaluated at the start of each of the n_substeps RK4 sub-steps of one dt_s env
+step and held within it, i.e. zero-order hold):
+    tau_u = clip(d11 u_ref + m11 kp_surge (u_ref - u), +-tau_u_max)
+    tau_r = clip(m33 (kp_heading e - kd_heading r), +-tau_r_max),   e = wrap(psi_ref - psi)
+With ``yaw_compensation`` (default) tau_r instead makes r_dot = kp_heading e - kd_heading r
+exactly under the undisturbed model, cancelling the yaw-unstable Munk moment (m22 - m11) u v.
+The action maps to references: psi_ref = psi_0 + steer * max_turn, u_ref = u_max * fraction.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+
+import torch
+
+from usv_rl.errors import UsvConfigError
+
+# ----------------------------------------------------------------------------- helpers
+
+
+def wrap_angle(x: torch.Tensor) -> torch.Tensor:
+    """Wrap angles (radians) to the interval (-pi, pi]."""
+    two_pi = 2.0 * math.pi
+    return x - two_pi * torch.ceil((x - math.pi) / two_pi)
+
+
+def speed_fraction(speed: torch.Tensor, min_speed_fraction: float) -> torch.Tensor:
+    """Map a speed command in [-1, 1] (clipped) to a fraction of full speed in [f_min, 1]."""
+    speed = speed.clamp(-1.0, 1.0)
+    return min_speed_fraction + (1.0 - min_speed_fraction) * (speed + 1.0) / 2.0
+
+
+def _check(ok: bool, where: str, field: str, value: object, rule: str) -> None:
+    """Raise a one-line UsvConfigError naming the field and the value when ``ok`` is false."""
+    if not ok:
+        raise UsvConfigError(f"{where}.{field}: {value!r} {rule}")
+
+
+# ----------------------------------------------------------------------------- kinematic model
+
+
+@dataclass
+class KinematicParams:
+    """The paper's grid step: turn by steer * max_turn, then advance a fixed distance."""
+
+    max_turn_deg: float = 30.0  # steering authority per step (the paper's +-30 deg)
+    step_cells: float = 5.0  # distance per step: 5 cells = 25 m at 5 m/cell
+    speed_control: bool = False  # when true the second action component scales the distance
+    min_speed_fraction: float = 0.2  # distance fraction at speed = -1
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self, where: str = "kinematic") -> None:
+        """Raise UsvConfigError for out-of-range fields."""
+        _check(
+            0.0 < self.max_turn_deg <= 180.0,
+            where,
+            "max_turn_deg",
+            self.max_turn_deg,
+            "must be in (0, 180]",
+        )
+        _check(self.step_cells > 0.0, where, "step_cells", self.step_cells, "must be > 0")
+        _check(
+            0.0 <= self.min_speed_fraction <= 1.0,
+            where,
+            "min_speed_fraction",
+            self.min_speed_fraction,
+            "must be in [0, 1]",
+        )
+
+
+def kinematic_step(
+    position: torch.Tensor,
+    heading: torch.Tensor,
+    steer: torch.Tensor,
+    speed: torch.Tensor | None,
+    p: KinematicParams,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Turn then advance along the new heading; returns (position [N,2], heading [N], dpsi [N])."""
+    dpsi = steer.clamp(-1.0, 1.0) * math.radians(p.max_turn_deg)
+    new_heading = wrap_angle(heading + dpsi)
+    if p.speed_control and speed is not None:
+        distance = p.step_cells * speed_fraction(speed, p.min_speed_fraction)
+    else:
+        distance = torch.full_like(heading, p.step_cells)
+    direction = torch.stack((torch.cos(new_heading), torch.sin(new_heading)), dim=-1)
+    return position + distance.unsqueeze(-1) * direction, new_heading, dpsi
+
+
+# ----------------------------------------------------------------------------- Fossen 3-DOF model
+
+
+@dataclass
+class Fossen3DOFParams:
+    """Table 3 vessel, step timing, heading/surge controller and the section-3 disturbances."""
+
+    # Table 3 (kg, kg m^2, N s/m, N m s); the coupling terms are zero in the paper.
+    m11: float = 19.0
+    m22: float = 35.2
+    m33: float = 4.2
+    m23: float = 0.0
+    m32: float = 0.0
+    d11: float = 4.0
+    d22: float = 4.0
+    d33: float = 1.0
+    d23: float = 0.0
+    d32: float = 0.0
+    # Timing: one env step = dt_s seconds; 2.5 m/s * 10 s = 25 m = the kinematic 5-cell step.
+    dt_s: float = 10.0
+    # RK4 sub-steps per env step; the controller runs once per sub-step (0.25 s: a 4 Hz autopilot).
+    n_substeps: int = 40
+    # Controller. Surge: tau_u = d11 u_ref + m11 kp_surge (u_ref - u). Heading:
+    # tau_r = m33 (kp_heading e - kd_heading r) [+ cancellation of the C/D yaw terms], e wrapped.
+    u_max_mps: float = 2.5  # surge reference at full speed
+    min_speed_fraction: float = 0.2  # surge reference at speed = -1, as a fraction of u_max
+    max_turn_deg: float = 30.0  # heading reference = heading at step start + steer * max_turn
+    kp_surge: float = 0.5  # 1/s
+    kp_heading: float = 6.0  # 1/s^2; the P-only loop leaves ~1.3 deg offset against tau_wr
+    kd_heading: float = 5.0  # 1/s; ZOH needs kd_heading * dt_s / n_substeps < 2
+    # With Table 3's tiny yaw inertia (m33 = 4.2) the Munk moment (m22 - m11) u v makes the hull
+    # strongly yaw-unstable at 2.5 m/s (open-loop pole ~ +3.6 1/s), so by default the heading
+    # loop also cancels the model's yaw coupling and damping terms (feedback linearisation).
+    yaw_compensation: bool = True
+    tau_u_max: float = 20.0  # N (2x the 10 N needed to hold 2.5 m/s)
+    tau_r_max: float = 50.0  # N m (holds the ~25 N m Munk moment of a full-speed 3 deg/s turn)
+    # Disturbances (section 3); `disturbances` is a master switch for all three.
+    disturbances: bool = True
+    wave: bool = True  # tau_w of Table 3, t in seconds
+    wave_gain: float = 1.0
+    current: bool = True
+    current_speed_mps: float = 0.5
+    current_toward_deg: float = 180.0  # flows east -> west (toward -x); angles CCW from +x
+    wind: bool = True
+    wind_speed_mps: float = 8.0
+    wind_from_deg: float = 90.0  # from the north, so it blows toward -y
+    # Wind drag, N per (m/s)^2 (N m per (m/s)^2 for yaw), ~0.5 rho_air C_d A for a ~1 m model
+    # boat: 8 m/s abeam gives ~1 N sideways (0.25 m/s sway drift with d22 = 4), the same order as
+    # the wave forces; c_n = c_y * 0.13 m (centre of pressure slightly forward of the centre).
+    wind_drag_x: float = 0.005
+    wind_drag_y: float = 0.015
+    wind_drag_n: float = 0.002
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self, where: str = "fossen") -> None:
+        """Raise UsvConfigError for out-of-range fields or a singular/indefinite mass matrix."""
+        for name in ("m11", "m22", "m33", "dt_s", "u_max_mps", "tau_u_max", "tau_r_max"):
+            _check(getattr(self, name) > 0.0, where, name, getattr(self, name), "must be > 0")
+        non_negative = ("d11", "d22", "d33", "kp_surge", "kp_heading", "kd_heading", "wave_gain")
+        non_negative += ("current_speed_mps", "wind_speed_mps", "wind_drag_x", "wind_drag_y")
+        for name in non_negative:
+            _check(getattr(self, name) >= 0.0, where, name, getattr(self, name), "must be >= 0")
+        _check(self.n_substeps >= 1, where, "n_substeps", self.n_substeps, "must be >= 1")
+        _check(
+            0.0 <= self.min_speed_fraction <= 1.0,
+            where,
+            "min_speed_fraction",
+            self.min_speed_fraction,
+            "must be in [0, 1]",
+        )
+        _check(
+            0.0 < self.max_turn_deg <= 180.0,
+            where,
+            "max_turn_deg",
+            self.max_turn_deg,
+            "must be in (0, 180]",
+        )
+        det = self.m22 * self.m33 - self.m23 * self.m32
+        _check(det > 0.0, where, "m22*m33-m23*m32", det, "must be > 0 (singular mass matrix)")
+        # Necessary conditions for the zero-order-hold loops to be stable at sub-step h.
+        h = self.dt_s / self.n_substeps
+        _check(
+            self.kd_heading * h < 2.0,
+            where,
+            "kd_heading",
+            self.kd_heading,
+            f"times the sub-step {h:g} s must be < 2 (raise n_substeps)",
+        )
+        surge_rate = self.kp_surge + self.d11 / self.m11
+        _check(
+            surge_rate * h < 2.0,
+            where,
+            "kp_surge",
+            self.kp_surge,
+            f"(+ d11/m11) times the sub-step {h:g} s must be < 2 (raise n_substeps)",
+        )
+
+
+@functools.lru_cache(maxsize=16)
+def _inverse_mass_entries(m11: float, m22: float, m23: float, m32: float, m33: float) -> tuple:
+    """M^-1 as nested Python floats, computed once per distinct set of mass entries."""
+    m = torch.tensor([[m11, 0.0, 0.0], [0.0, m22, m23], [0.0, m32, m33]], dtype=torch.float64)
+    return tuple(tuple(row) for row in torch.linalg.inv(m).tolist())
+
+
+def inverse_mass(p: Fossen3DOFParams) -> tuple[tuple[float, float, float], ...]:
+    """M^-1 of eq. 12 as nested Python floats (cached, so device- and dtype-free)."""
+    return _inverse_mass_entries(p.m11, p.m22, p.m23, p.m32, p.m33)
+
+
+def current_velocity(p: Fossen3DOFParams) -> tuple[float, float]:
+    """World-frame current (east, north) in m/s; zero when switched off."""
+    if not (p.disturbances and p.current):
+        return 0.0, 0.0
+    toward = math.radians(p.current_toward_deg)
+    return p.current_speed_mps * math.cos(toward), p.current_speed_mps * math.sin(toward)
+
+
+def wind_velocity(p: Fossen3DOFParams) -> tuple[float, float]:
+    """World-frame wind velocity (east, north) in m/s; it blows away from ``wind_from_deg``."""
+    if not (p.disturbances and p.wind):
+        return 0.0, 0.0
+    toward = math.radians(p.wind_from_deg + 180.0)
+    return p.wind_speed_mps * math.cos(toward), p.wind_speed_mps * math.sin(toward)
+
+
+def wave_force(t_s: torch.Tensor, p: Fossen3DOFParams) -> torch.Tensor:
+    """Table 3 ocean disturbance tau_w [N, 3] at times t_s [N] (seconds); zero when off."""
+    if not (p.disturbances and p.wave):
+        return torch.zeros(t_s.shape + (3,), dtype=t_s.dtype, device=t_s.device)
+    w = 0.001 * t_s
+    return p.wave_gain * torch.stack(
+        (torch.sin(w + 0.3 * math.pi), torch.cos(w + 0.1 * math.pi), torch.sin(w + 0.2 * math.pi)),
+        dim=-1,
+    )
+
+
+def _coriolis_damping(
+    u: torch.Tensor, v: torch.Tensor, r: torch.Tensor, p: Fossen3DOFParams
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The three components of C(nu) nu + D nu (eqs. 13 and 15)."""
+    c13 = -(p.m22 * v + p.m23 * r)
+    c23 = p.m11 * u
+    return (
+        c13 * r + p.d11 * u,
+        c23 * r + p.d22 * v + p.d23 * r,
+        -c13 * u - c23 * v + p.d32 * v + p.d33 * r,
+    )
+
+
+def _rhs(
+    eta: torch.Tensor, nu: torch.Tensor, tau: torch.Tensor, t_s: torch.Tensor, p: Fossen3DOFParams
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Eqs. 9-10 with disturbances; see fossen_rhs."""
+    psi = eta[..., 2]
+    u, v, r = nu.unbind(-1)
+    cos, sin = torch.cos(psi), torch.sin(psi)
+    # Eq. 9 plus the current: the water moves the boat, nu is the velocity relative to the water.
+    current_x, current_y = current_velocity(p)
+    x_dot = cos * u - sin * v + current_x
+    y_dot = sin * u + cos * v + current_y
+    # Right-hand side of eq. 10: tau + tau_w + tau_wind - C(nu) nu - D nu.
+    cd_u, cd_v, cd_r = _coriolis_damping(u, v, r, p)
+    tau_u, tau_v, tau_r = tau.unbind(-1)
+    f_u, f_v, f_r = tau_u - cd_u, tau_v - cd_v, tau_r - cd_r
+    if p.disturbances and p.wave:
+        wave_u, wave_v, wave_r = wave_force(t_s, p).unbind(-1)
+        f_u, f_v, f_r = f_u + wave_u, f_v + wave_v, f_r + wave_r
+    if p.disturbances and p.wind:
+        wind_x, wind_y = wind_velocity(p)
+        rel_x, rel_y = wind_x - x_dot, wind_y - y_dot  # apparent wind, world frame
+        rel_speed = torch.hypot(rel_x, rel_y)
+        rel_bx = cos * rel_x + sin * rel_y  # R(psi)^T: the apparent wind in the body frame
+        rel_by = cos * rel_y - sin * rel_x
+        f_u = f_u + p.wind_drag_x * rel_speed * rel_bx
+        f_v = f_v + p.wind_drag_y * rel_speed * rel_by
+        f_r = f_r + p.wind_drag_n * rel_speed * rel_by
+    # nu_dot = M^-1 f; M is block diagonal (surge | sway-yaw), eq. 12.
+    a = inverse_mass(p)
+    nu_dot = torch.stack(
+        (a[0][0] * f_u, a[1][1] * f_v + a[1][2] * f_r, a[2][1] * f_v + a[2][2] * f_r), dim=-1
+    )
+    return torch.stack((x_dot, y_dot, r), dim=-1), nu_dot
+
+
+def _time_like(t_s: torch.Tensor | float, eta: torch.Tensor) -> torch.Tensor:
+    """Times as a [N] tensor in the dtype/device of ``eta``."""
+    return torch.as_tensor(t_s, dtype=eta.dtype, device=eta.device).expand(eta.shape[:-1])
+
+
+def fossen_rhs(
+    eta: torch.Tensor,
+    nu: torch.Tensor,
+    tau: torch.Tensor,
+    t_s: torch.Tensor | float,
+    p: Fossen3DOFParams,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Time derivatives (eta_dot, nu_dot), each [N, 3], of eqs. 9-10 with disturbances."""
+    return _rhs(eta, nu, tau, _time_like(t_s, eta), p)
+
+
+def heading_surge_controller(
+    nu: torch.Tensor,
+    psi: torch.Tensor,
+    heading_ref: torch.Tensor,
+    surge_ref_mps: torch.Tensor,
+    p: Fossen3DOFParams,
+) -> torch.Tensor:
+    """Surge P + feed-forward and heading PD controller; returns tau [N, 3] with tau_v = 0."""
+    u, v, r = nu.unbind(-1)
+    tau_u = p.d11 * surge_ref_mps + p.m11 * p.kp_surge * (surge_ref_mps - u)
+    error = wrap_angle(heading_ref - psi)
+    r_dot_wanted = p.kp_heading * error - p.kd_heading * r
+    if p.yaw_compensation:
+        # tau_r such that r_dot = r_dot_wanted under the undisturbed model with tau_v = 0:
+        # r_dot = a21 f_v + a22 (tau_r + f_r), where f = -(C(nu) nu + D nu).
+        a = inverse_mass(p)
+        _, cd_v, cd_r = _coriolis_damping(u, v, r, p)
+        tau_r = (r_dot_wanted + a[2][1] * cd_v) / a[2][2] + cd_r
+    else:
+        tau_r = p.m33 * r_dot_wanted
+    tau_u = tau_u.clamp(-p.tau_u_max, p.tau_u_max)
+    tau_r = tau_r.clamp(-p.tau_r_max, p.tau_r_max)
+    return torch.stack((tau_u, torch.zeros_like(tau_u), tau_r), dim=-1)
+
+
+def fossen_step_to_refs(
+    eta: torch.Tensor,
+    nu: torch.Tensor,
+    t_s: torch.Tensor | float,
+    heading_ref: torch.Tensor,
+    surge_ref_mps: torch.Tensor,
+    p: Fossen3DOFParams,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Track fixed references for dt_s seconds; returns (eta, nu, t_s [N], travelled_m [N])."""
+    h = p.dt_s / p.n_substeps
+    t = _time_like(t_s, eta)
+    travelled = torch.zeros_like(t)
+    for _ in range(p.n_substeps):
+        tau = heading_surge_controller(nu, eta[..., 2], heading_ref, surge_ref_mps, p)  # ZOH
+        k1e, k1n = _rhs(eta, nu, tau, t, p)
+        k2e, k2n = _rhs(eta + 0.5 * h * k1e, nu + 0.5 * h * k1n, tau, t + 0.5 * h, p)
+        k3e, k3n = _rhs(eta + 0.5 * h * k2e, nu + 0.5 * h * k2n, tau, t + 0.5 * h, p)
+        k4e, k4n = _rhs(eta + h * k3e, nu + h * k3n, tau, t + h, p)
+        new_eta = eta + h / 6.0 * (k1e + 2.0 * k2e + 2.0 * k3e + k4e)
+        nu = nu + h / 6.0 * (k1n + 2.0 * k2n + 2.0 * k3n + k4n)
+        travelled = travelled + torch.linalg.vector_norm(new_eta[..., :2] - eta[..., :2], dim=-1)
+        eta = torch.cat((new_eta[..., :2], wrap_angle(new_eta[..., 2:])), dim=-1)
+        t = t + h
+    return eta, nu, t, travelled
+
+
+def fossen_step(
+    eta: torch.Tensor,
+    nu: torch.Tensor,
+    t_s: torch.Tensor | float,
+    steer: torch.Tensor,
+    speed: torch.Tensor | None,
+    p: Fossen3DOFParams,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """One env step from a (steer, speed) action in [-1, 1]; returns (eta, nu, t_s, travelled_m)."""
+    heading_ref = eta[..., 2] + steer.clamp(-1.0, 1.0) * math.radians(p.max_turn_deg)
+    if speed is None:
+        surge_ref = torch.full_like(heading_ref, p.u_max_mps)
+    else:
+        surge_ref = p.u_max_mps * speed_fraction(speed, p.min_speed_fraction)
+    return fossen_step_to_refs(eta, nu, t_s, heading_ref, surge_ref, p)
