@@ -1,0 +1,6 @@
+# No experiment tracking: make_logger returns a NullLogger.
+defaults:
+  - schema
+  - _self_
+
+backend: none
