@@ -1,0 +1,256 @@
+"""USVEnv: specs, batching, partial resets, seeding, and every reward term against hand sums."""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium
+import pytest
+import torch
+from gymnasium.utils.env_checker import check_env
+from torchrl.envs.utils import check_env_specs
+
+from usv_rl import compose, make_env
+from usv_rl.env import EnvConfig, USVEnv
+from usv_rl.errors import UsvConfigError
+from usv_rl.maps import Map
+from usv_rl.rewards import RewardConfig
+
+PAPER_REWARD = RewardConfig(
+    name="paper",
+    goal=100.0,
+    collision=-2.0,
+    distance=1.0,
+    distance_mode="sign",
+    yaw=1.0,
+    yaw_offset=0.0,
+    steering=1.0,
+    steering_offset=0.0,
+    step=0.0,
+)
+
+
+def open_map(start=(50.0, 50.0), goal=(250.0, 50.0), obstacles=(), heading_deg=0.0) -> Map:
+    return Map(
+        size=(320, 320),
+        cell_size_m=5.0,
+        start=start,
+        goal=goal,
+        obstacles=tuple(obstacles),
+        start_heading_deg=heading_deg,
+        name="test",
+    )
+
+
+def step(env: USVEnv, steer: float, speed: float = 1.0):
+    td = env.reset() if not hasattr(env, "_last") else env._last
+    td["action"] = torch.tensor([[steer, speed]] * env.n_boats)
+    out = env.step(td)["next"]
+    env._last = out
+    return out
+
+
+@pytest.mark.parametrize("batch", [1, 7, 256])
+def test_specs_kinematic(batch):
+    env = make_env(compose(), batch_size=batch)
+    check_env_specs(env, seed=0)
+    assert env.observation_spec["observation"].shape == (batch, 19)
+
+
+@pytest.mark.parametrize(
+    "overrides", [["env=fossen3dof"], ["env=discrete5"], ["map=random"], ["reward=paper"]]
+)
+def test_specs_variants(overrides):
+    env = make_env(compose(overrides), batch_size=7)
+    check_env_specs(env, seed=0)
+
+
+def test_paper_observation_by_hand():
+    """x/W, y/H, alpha/pi and ranges/max_range for a known pose."""
+    cfg = compose()
+    m = open_map(start=(40.0, 80.0), goal=(40.0, 280.0), heading_deg=0.0)
+    env = make_env(cfg, maps=[m])
+    td = env.reset()
+    obs = td["observation"][0]
+    assert obs.shape == (19,)
+    assert obs[0].item() == pytest.approx(40 / 320)
+    assert obs[1].item() == pytest.approx(80 / 320)
+    # goal straight north, heading east: alpha = +90 deg -> 0.5
+    assert obs[2].item() == pytest.approx(0.5, abs=1e-6)
+    max_range = cfg.env.max_range_cells
+    # beam 0 east: open water up to 60 cells; beam 8 west: border at 40 cells; beam 12 south: 80
+    assert obs[3 + 0].item() == pytest.approx(min(280, max_range) / max_range)
+    assert obs[3 + 8].item() == pytest.approx(40 / max_range, abs=1e-5)
+    assert obs[3 + 4].item() == pytest.approx(1.0)  # north: clipped at max range
+
+
+def test_reward_terms_by_hand_paper():
+    """One step of +15 deg on open water: every term of section 3.2.2 by hand."""
+    m = open_map(start=(50.0, 50.0), goal=(250.0, 150.0), heading_deg=0.0)
+    env = USVEnv([m], EnvConfig(), PAPER_REWARD)
+    out = step(env, steer=0.5)
+    psi = math.radians(15)
+    x, y = 50 + 5 * math.cos(psi), 50 + 5 * math.sin(psi)
+    alpha = math.atan2(150 - y, 250 - x) - psi
+    terms = out["reward_terms"]
+    assert terms["goal"].item() == 0.0
+    assert terms["collision"].item() == 0.0
+    assert terms["distance"].item() == 1.0  # got closer
+    assert terms["yaw"].item() == pytest.approx(math.cos(alpha), abs=1e-5)
+    assert terms["steering"].item() == pytest.approx(math.cos(psi), abs=1e-6)
+    total = 1.0 + math.cos(alpha) + math.cos(psi)
+    assert out["reward"].item() == pytest.approx(total, abs=1e-5)
+    assert out["position"][0].tolist() == pytest.approx([x, y], abs=1e-4)
+    assert out["path_length_m"].item() == pytest.approx(25.0, abs=1e-4)
+
+
+def test_reward_terms_by_hand_shaped():
+    """The default reward: potential distance, cos - 1 angle terms, a step cost."""
+    cfg = RewardConfig()
+    m = open_map(start=(50.0, 50.0), goal=(250.0, 150.0), heading_deg=0.0)
+    env = USVEnv([m], EnvConfig(), cfg)
+    out = step(env, steer=-1.0)
+    psi = math.radians(-30)
+    x, y = 50 + 5 * math.cos(psi), 50 + 5 * math.sin(psi)
+    d0 = math.hypot(200, 100)
+    d1 = math.hypot(250 - x, 150 - y)
+    alpha = math.atan2(150 - y, 250 - x) - psi
+    terms = out["reward_terms"]
+    assert terms["distance"].item() == pytest.approx(cfg.distance * (d0 - d1) / 5, abs=1e-4)
+    assert terms["yaw"].item() == pytest.approx(cfg.yaw * (math.cos(alpha) - 1), abs=1e-5)
+    assert terms["steering"].item() == pytest.approx(cfg.steering * (math.cos(psi) - 1), abs=1e-6)
+    assert terms["step"].item() == pytest.approx(cfg.step)
+
+
+def test_circling_does_not_pay_under_shaped_reward_but_does_under_paper():
+    """The known flaw: with the literal reward a circling boat earns ~+0.9 a step."""
+    m = open_map(start=(160.0, 160.0), goal=(300.0, 300.0), heading_deg=0.0)
+    returns = {}
+    for name, reward in {"paper": PAPER_REWARD, "shaped": RewardConfig()}.items():
+        env = USVEnv([m], EnvConfig(), reward)
+        td = env.reset()
+        total = 0.0
+        for _ in range(120):  # 12 steps of 30 deg is a full circle; 10 circles
+            td["action"] = torch.tensor([[1.0, 1.0]])
+            td = env.step(td)["next"]
+            total += td["reward"].item()
+        returns[name] = total / 120
+    assert returns["paper"] > 0.8
+    assert returns["shaped"] < 0.0
+
+
+def test_collision_blocks_and_penalises():
+    m = open_map(start=(50.0, 50.0), obstacles=[(53.0, 40.0, 60.0, 60.0)], heading_deg=0.0)
+    env = USVEnv([m], EnvConfig(), PAPER_REWARD)
+    out = step(env, steer=0.0)
+    assert out["position"][0].tolist() == pytest.approx([50.0, 50.0])
+    assert out["reward_terms", "collision"].item() == -2.0
+    assert out["reward_terms", "distance"].item() == 0.0  # no move, no distance change
+    assert out["collisions"].item() == 1
+    assert out["path_length_m"].item() == 0.0
+    assert not out["terminated"].item()
+
+    env = USVEnv([m], EnvConfig(collision="terminate"), PAPER_REWARD)
+    assert step(env, steer=0.0)["terminated"].item()
+
+
+def test_border_is_a_collision():
+    m = open_map(start=(2.0, 50.0), heading_deg=180.0)
+    env = USVEnv([m], EnvConfig(), PAPER_REWARD)
+    out = step(env, steer=0.0)
+    assert out["collisions"].item() == 1
+    assert out["position"][0, 0].item() == pytest.approx(2.0)
+
+
+def test_goal_reached_on_the_way():
+    """The goal counts when the step's segment passes within the goal radius."""
+    m = open_map(start=(50.0, 50.0), goal=(53.0, 51.0), heading_deg=0.0)
+    env = USVEnv([m], EnvConfig(goal_radius_cells=2.0), PAPER_REWARD)
+    out = step(env, steer=0.0)  # passes (53, 50): 1 cell from the goal, ends at (55, 50)
+    assert out["terminated"].item() and out["success"].item()
+    assert out["reward_terms", "goal"].item() == 100.0
+
+
+def test_turn_counting():
+    """Consecutive turning steps (|dpsi| >= 10 deg) in one direction are one turn."""
+    m = open_map(start=(160.0, 160.0), goal=(300.0, 300.0))
+    env = USVEnv([m], EnvConfig(), PAPER_REWARD)
+    # left, left | straight | right, right | small left (6 deg, no turn) | left | right
+    steers = [1.0, 1.0, 0.0, -1.0, -1.0, 0.2, 1.0, -1.0]
+    expected = [1, 1, 1, 2, 2, 2, 3, 4]
+    counts = [step(env, s)["turns"].item() for s in steers]
+    assert counts == expected
+
+
+def test_partial_reset_only_touches_masked_boats():
+    cfg = compose()
+    env = make_env(cfg, batch_size=4)
+    td = env.reset()
+    for _ in range(3):
+        td["action"] = torch.zeros(4, 2)
+        td = env.step(td)["next"]
+    before = td["position"].clone()
+    reset = torch.tensor([True, False, True, False])
+    td["_reset"] = reset[:, None]
+    out = env.reset(td)
+    start = torch.tensor(env.base_env.maps[0].start)
+    assert torch.allclose(out["position"][0], start)
+    assert torch.allclose(out["position"][2], start)
+    assert torch.equal(out["position"][1], before[1])
+    assert torch.equal(out["position"][3], before[3])
+    assert out["step_count"][:, 0].tolist() == [0, 3, 0, 3]
+
+
+def rollout_positions(seed: int, steps: int = 60) -> tuple[torch.Tensor, torch.Tensor]:
+    cfg = compose(["map=random", "map.pool_size=8", "env.max_steps=20"])
+    env = make_env(cfg, batch_size=5, seed=seed)
+    torch.manual_seed(123)
+    td = env.rollout(steps, break_when_any_done=False)
+    return td["next", "position"], td["next", "map_index"]
+
+
+def test_same_seed_same_rollout():
+    pos_a, idx_a = rollout_positions(seed=3)
+    pos_b, idx_b = rollout_positions(seed=3)
+    assert torch.equal(pos_a, pos_b) and torch.equal(idx_a, idx_b)
+    _, idx_c = rollout_positions(seed=4)
+    assert not torch.equal(idx_a, idx_c)  # per-episode map draws follow the env seed
+
+
+def test_each_boat_senses_its_own_map():
+    """Boats on different maps in one batch read the same ranges as alone in a batch of 1."""
+    cfg = compose(["map=random", "map.pool_size=3", "map.resample=fixed"])
+    batched = make_env(cfg, batch_size=3)
+    td = batched.reset()
+    maps = batched.base_env.maps
+    assert len({m.obstacles for m in maps}) == 3
+    for i in range(3):
+        alone = make_env(cfg, batch_size=1, maps=[maps[i]])
+        assert torch.allclose(alone.reset()["ranges"][0], td["ranges"][i])
+
+
+def test_fossen_model_moves_about_one_kinematic_step():
+    cfg = compose(["env=fossen3dof", "env.fossen.disturbances=false"])
+    env = make_env(cfg, maps=[open_map(start=(50.0, 160.0), goal=(300.0, 160.0))])
+    td = env.reset()
+    for _ in range(5):
+        td["action"] = torch.tensor([[0.0, 1.0]])
+        td = env.step(td)["next"]
+    assert 60.0 < td["path_length_m"].item() < 130.0  # accelerating from rest toward 25 m/step
+    assert td["nu"][0, 0].item() > 1.5
+
+
+def test_bad_env_config_values():
+    with pytest.raises(UsvConfigError, match="env.dynamics: 'warp'"):
+        make_env(compose(["env.dynamics=warp"]))
+    with pytest.raises(UsvConfigError, match="env.observation: unknown component 'speed'"):
+        make_env(compose(["env.observation=[position,speed]"]))
+
+
+def test_gymnasium_adapter_passes_check_env():
+    env = gymnasium.make("usv_rl/USV-v0", overrides=["map=paper"])
+    check_env(env.unwrapped, skip_render_check=True)
+    obs, info = env.reset(seed=0)
+    assert obs.shape == (19,)
+    obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+    assert set(info) >= {"path_length_m", "turns", "collisions", "success"}

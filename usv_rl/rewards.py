@@ -1,0 +1,67 @@
+"""The reward of section 3.2.2 as separate, weighted terms.
+
+Each term is returned on its own so that logs can show what drove learning:
+
+- ``goal``: ``goal`` when the boat reaches the goal this step (paper: +100).
+- ``collision``: ``collision`` when the move hit an obstacle or the border (paper: -2).
+- ``distance``: ``sign`` mode (paper): ``+distance`` if the distance to the goal shrank,
+  ``-distance`` if it grew; ``potential`` mode: ``distance * (d_before - d_after) / step_cells``,
+  a potential-based shaping whose sum over an episode telescopes, so it cannot be farmed.
+- ``yaw``: ``yaw * (cos(alpha) - yaw_offset)``, alpha the yaw angle to the goal after the step.
+- ``steering``: ``steering * (cos(dpsi) - steering_offset)``, dpsi the heading change this step.
+- ``step``: a constant ``step`` every step (a cost when negative).
+
+With the paper's offsets of 0 the steering term is never below cos(30 deg) ~ 0.87, so a boat
+that circles earns about +0.9 a step; offsets of 1 make both angle terms penalties only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+REWARD_TERMS: tuple[str, ...] = ("goal", "collision", "distance", "yaw", "steering", "step")
+
+
+@dataclass
+class RewardConfig:
+    """Weights of the reward terms (``conf/reward/*.yaml``)."""
+
+    name: str = "shaped"
+    goal: float = 100.0
+    collision: float = -2.0
+    distance: float = 1.0
+    distance_mode: str = "potential"  # sign (paper) | potential
+    yaw: float = 0.5
+    yaw_offset: float = 1.0
+    steering: float = 0.5
+    steering_offset: float = 1.0
+    step: float = -0.05
+
+
+def reward_terms(
+    cfg: RewardConfig,
+    *,
+    reached: torch.Tensor,
+    collided: torch.Tensor,
+    distance_before: torch.Tensor,
+    distance_after: torch.Tensor,
+    yaw_to_goal: torch.Tensor,
+    heading_change: torch.Tensor,
+    step_cells: float,
+) -> dict[str, torch.Tensor]:
+    """Each weighted reward term, shape [N]; the reward is their sum."""
+    dtype = distance_after.dtype
+    if cfg.distance_mode == "sign":
+        distance = cfg.distance * torch.sign(distance_before - distance_after)
+    else:
+        distance = cfg.distance * (distance_before - distance_after) / step_cells
+    return {
+        "goal": cfg.goal * reached.to(dtype),
+        "collision": cfg.collision * collided.to(dtype),
+        "distance": distance,
+        "yaw": cfg.yaw * (torch.cos(yaw_to_goal) - cfg.yaw_offset),
+        "steering": cfg.steering * (torch.cos(heading_change) - cfg.steering_offset),
+        "step": torch.full_like(distance_after, cfg.step),
+    }

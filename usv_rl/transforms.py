@@ -1,0 +1,115 @@
+"""TorchRL transforms that turn the env's raw keys into the agent's observation vector.
+
+The paper's 19-D observation (section 3.2.3) is the default layout
+``["position", "yaw_to_goal", "ranges"]``:
+
+===============  ====  ==============================================================
+component        size  value
+===============  ====  ==============================================================
+position         2     x / W, y / H: the boat's position over the map size (cells)
+yaw_to_goal      1     alpha / pi, alpha = beta - psi wrapped to (-pi, pi] (eqs. 16-18):
+                       beta the bearing from the boat to the goal, psi the heading
+ranges           16    each beam's range / max_range, beam j at psi + 2 pi j / 16
+===============  ====  ==============================================================
+
+Config-only variants may add ``distance_to_goal`` (1: distance / map diagonal),
+``heading`` (2: cos psi, sin psi) and ``velocity`` (3: u, v over ``velocity_scale_mps``, r).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.data import Composite, Unbounded
+from torchrl.envs.transforms import Transform
+from torchrl.envs.transforms.utils import _set_missing_tolerance
+
+from usv_rl.errors import UsvConfigError
+
+RAW_KEYS = ("position", "heading", "goal", "ranges", "nu")
+
+
+def observation_size(components: Sequence[str], n_rays: int) -> int:
+    """Length of the observation vector for a component layout."""
+    sizes = {
+        "position": 2,
+        "yaw_to_goal": 1,
+        "ranges": n_rays,
+        "distance_to_goal": 1,
+        "heading": 2,
+        "velocity": 3,
+    }
+    for name in components:
+        if name not in sizes:
+            raise UsvConfigError(
+                f"env.observation: unknown component {name!r} (choose from {', '.join(sizes)})"
+            )
+    return sum(sizes[name] for name in components)
+
+
+class USVObservation(Transform):
+    """Writes ``observation`` (float32 [N, D]) from the raw USV keys."""
+
+    def __init__(
+        self,
+        map_size_cells: tuple[int, int],
+        max_range_cells: float,
+        n_rays: int,
+        components: Sequence[str] = ("position", "yaw_to_goal", "ranges"),
+        velocity_scale_mps: float = 2.5,
+        out_key: str = "observation",
+    ) -> None:
+        super().__init__(in_keys=list(RAW_KEYS), out_keys=[out_key])
+        self.components = list(components)
+        self.n_rays = n_rays
+        self.size = observation_size(self.components, n_rays)
+        width, height = map_size_cells
+        self.register_buffer("map_size", torch.tensor([width, height], dtype=torch.float32))
+        self.diagonal_cells = math.hypot(width, height)
+        self.max_range_cells = float(max_range_cells)
+        self.velocity_scale_mps = float(velocity_scale_mps)
+
+    def _features(self, td: TensorDictBase) -> torch.Tensor:
+        position, heading, goal = td["position"], td["heading"], td["goal"]
+        to_goal = goal - position
+        parts = []
+        for name in self.components:
+            if name == "position":
+                parts.append(position / self.map_size)
+            elif name == "yaw_to_goal":
+                alpha = torch.atan2(to_goal[..., 1], to_goal[..., 0]) - heading
+                alpha = torch.remainder(alpha + math.pi, 2 * math.pi) - math.pi
+                parts.append((alpha / math.pi)[..., None])
+            elif name == "ranges":
+                parts.append(td["ranges"] / self.max_range_cells)
+            elif name == "distance_to_goal":
+                parts.append(to_goal.norm(dim=-1, keepdim=True) / self.diagonal_cells)
+            elif name == "heading":
+                parts.append(torch.stack([heading.cos(), heading.sin()], dim=-1))
+            elif name == "velocity":
+                nu = td["nu"]
+                scale = nu.new_tensor([self.velocity_scale_mps, self.velocity_scale_mps, 1.0])
+                parts.append(nu / scale)
+        return torch.cat(parts, dim=-1).to(torch.float32)
+
+    def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:
+        next_tensordict.set(self.out_keys[0], self._features(next_tensordict))
+        return next_tensordict
+
+    forward = _call
+
+    def _reset(
+        self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase
+    ) -> TensorDictBase:
+        with _set_missing_tolerance(self, True):
+            return self._call(tensordict_reset)
+
+    def transform_observation_spec(self, observation_spec: Composite) -> Composite:
+        batch = observation_spec.shape
+        observation_spec[self.out_keys[0]] = Unbounded(
+            shape=(*batch, self.size), dtype=torch.float32, device=observation_spec.device
+        )
+        return observation_spec
