@@ -13,6 +13,7 @@ from typing import Any
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig
 
+from usv_rl.algos.a2c import A2CConfig
 from usv_rl.algos.ddpg import DDPGConfig
 from usv_rl.budget import BudgetConfig
 from usv_rl.env import EnvConfig
@@ -49,6 +50,7 @@ def register_configs() -> None:
     cs.store(group="logger", name="schema", node=LoggerConfig)
     cs.store(group="budget", name="schema", node=BudgetConfig)
     cs.store(group="algo", name="ddpg_schema", node=DDPGConfig)
+    cs.store(group="algo", name="a2c_schema", node=A2CConfig)
 
 
 def compose(overrides: list[str] | tuple[str, ...] = (), config_name: str = "config") -> DictConfig:

@@ -24,3 +24,45 @@ def run_cli(main: Callable[..., Any]) -> Callable[..., Any]:
             sys.exit(2)
 
     return wrapper
+
+
+def check_overrides(argv: list[str]) -> None:
+    """Compose the app config from command-line overrides once, so a bad value fails early.
+
+    Hydra itself reports composition errors with exit status 1; this turns them into one line
+    and exit status 2. Multirun sweeps are left to Hydra (their values are sweep expressions).
+    """
+    if any(arg in ("-m", "--multirun") for arg in argv):
+        return
+    overrides = [
+        arg
+        for arg in argv
+        if not arg.startswith("-") and not arg.lstrip("+~").startswith(("hydra.", "hydra/"))
+    ]
+    from hydra.errors import HydraException
+    from omegaconf.errors import OmegaConfBaseException
+
+    from usv_rl.config import compose
+
+    try:
+        compose(overrides)
+    except (HydraException, OmegaConfBaseException) as err:
+        text = str(err)
+        if err.__cause__ is not None:
+            text += f": {str(err.__cause__).splitlines()[0]}"
+        lines = [line.strip() for line in text.splitlines() if line.strip()]
+        raise UsvConfigError(" ".join(lines)) from None
+
+
+def exit_on_user_error(fn: Callable[..., Any]) -> Callable[..., Any]:
+    """For Hydra task functions: a user error inside the job prints one line and exits 2."""
+
+    @functools.wraps(fn)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return fn(*args, **kwargs)
+        except UsvConfigError as err:
+            print(f"error: {err}", file=sys.stderr)
+            sys.exit(2)
+
+    return wrapper

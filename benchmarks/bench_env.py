@@ -1,0 +1,92 @@
+"""Env throughput: boat-steps per second at several batch sizes, both motion models.
+
+    python benchmarks/bench_env.py [--threads 2] [--batches 1 64 1024 4096]
+
+16 rays, 20 rectangles per map (one random map per boat). Two figures per row:
+``sim`` is the physics + sensing + reward (``USVEnv._step``) alone; ``torchrl`` is a full
+``TransformedEnv.step_and_maybe_reset`` with the observation, step-counter, init and reward-sum
+transforms, as a collector runs it. Prints a table and writes outputs/benchmarks/env.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import time
+from pathlib import Path
+
+import torch
+
+from usv_rl import compose, make_env
+from usv_rl.maps import map_pool
+
+
+def steps_per_second(fn, n_boats: int, min_time_s: float = 1.0) -> float:
+    """Run ``fn`` until ``min_time_s`` passes (after a warm-up); boat-steps per second."""
+    for _ in range(3):
+        fn()
+    calls, start = 0, time.perf_counter()
+    while (elapsed := time.perf_counter() - start) < min_time_s:
+        fn()
+        calls += 1
+    return calls * n_boats / elapsed
+
+
+def bench(model: str, batch: int, maps) -> dict[str, float]:
+    cfg = compose([f"env={model}", "map=random", "map.resample=fixed"])
+    env = make_env(cfg, batch_size=batch, maps=maps[:batch] if batch <= len(maps) else maps)
+    base = env.base_env
+    td = env.reset()
+    generator = torch.Generator().manual_seed(0)
+    actions = torch.rand(64, batch, 2, generator=generator) * 2 - 1
+    state = {"i": 0, "td": td}
+
+    def sim_step():
+        state["i"] = (state["i"] + 1) % 64
+        base_td = state["td"].select("action", strict=False)
+        base_td["action"] = actions[state["i"]]
+        base._step(base_td)
+
+    def torchrl_step():
+        state["i"] = (state["i"] + 1) % 64
+        state["td"]["action"] = actions[state["i"]]
+        _, state["td"] = env.step_and_maybe_reset(state["td"])
+
+    min_time = 0.5 if model == "fossen3dof" else 1.0
+    return {
+        "sim_steps_per_s": steps_per_second(sim_step, batch, min_time),
+        "torchrl_steps_per_s": steps_per_second(torchrl_step, batch, min_time),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--batches", type=int, nargs="+", default=[1, 64, 1024, 4096])
+    parser.add_argument("--models", nargs="+", default=["kinematic", "fossen3dof"])
+    parser.add_argument("--out", default="outputs/benchmarks/env.json")
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+
+    cfg = compose(["map=random", "map.random.n_obstacles=[20,20]"])
+    maps = map_pool(cfg.map, 256, seed=0)
+    rows = []
+    print(f"{'model':<11} {'batch':>6} {'sim steps/s':>14} {'torchrl steps/s':>16}")
+    for model in args.models:
+        for batch in args.batches:
+            result = bench(model, batch, maps)
+            rows.append({"model": model, "batch": batch, **result})
+            print(
+                f"{model:<11} {batch:>6} {result['sim_steps_per_s']:>14,.0f} "
+                f"{result['torchrl_steps_per_s']:>16,.0f}"
+            )
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    meta = {"threads": args.threads, "torch": torch.__version__, "cpu": platform.processor()}
+    out.write_text(json.dumps({"meta": meta, "rows": rows}, indent=2))
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,9 @@
+# The paper's budget (section 3.3): 2000 episodes of at most 500 steps.
+defaults:
+  - schema
+  - _self_
+
+name: paper
+total_frames: 1000000
+max_episodes: 2000
+checkpoint_every: 50

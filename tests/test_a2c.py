@@ -1,0 +1,368 @@
+"""A2C builders against hand computations: GAE, the policy-gradient, critic and entropy terms."""
+
+from __future__ import annotations
+
+import dataclasses
+import io
+import math
+
+import pytest
+import torch
+from hydra.core.config_store import ConfigStore
+from omegaconf import OmegaConf
+from tensordict import TensorDict
+from torchrl.data import Bounded, Categorical, OneHot
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+from usv_rl.algos import a2c, make_agent
+from usv_rl.algos.a2c import A2CAgent, A2CConfig
+from usv_rl.errors import UsvConfigError
+
+OBS_DIM = 19
+BOX = Bounded(low=-1.0, high=1.0, shape=(3, 2))  # batched like the env's: [N, 2]
+FIVE = Categorical(n=5, shape=(3,), dtype=torch.int64)  # discrete5: [N] indices
+
+
+def small_cfg(**overrides) -> A2CConfig:
+    """Small nets, 4 boats, 16 frames a batch, no advantage normalisation."""
+    base = dict(hidden_sizes=[16, 16], num_envs=4, frames_per_batch=16, normalize_advantage=False)
+    base.update(overrides)
+    return A2CConfig(**base)
+
+
+def flag(values: list[int]) -> torch.Tensor:
+    """A [1, T, 1] bool tensor."""
+    return torch.tensor(values, dtype=torch.bool).reshape(1, -1, 1)
+
+
+def hand_trajectory(seed: int = 0) -> TensorDict:
+    """One boat, T = 6: terminated at t = 1, truncated at t = 3, cut by the batch end at t = 5."""
+    g = torch.Generator().manual_seed(seed)
+    t_len = 6
+    obs = torch.randn(1, t_len, OBS_DIM, generator=g)
+    next_obs = torch.cat([obs[:, 1:], torch.randn(1, 1, OBS_DIM, generator=g)], dim=1)
+    next_obs[:, 1] = torch.randn(OBS_DIM, generator=g)  # terminal states differ from the resets
+    next_obs[:, 3] = torch.randn(OBS_DIM, generator=g)
+    terminated = flag([0, 1, 0, 0, 0, 0])
+    truncated = flag([0, 0, 0, 1, 0, 0])
+    return TensorDict(
+        {
+            "observation": obs,
+            "action": torch.rand(1, t_len, 2, generator=g) * 1.6 - 0.8,
+            "next": {
+                "observation": next_obs,
+                "reward": torch.tensor([1.0, -2.0, 0.5, 3.0, -1.0, 2.0]).reshape(1, -1, 1),
+                "done": terminated | truncated,
+                "terminated": terminated,
+                "truncated": truncated,
+            },
+        },
+        [1, t_len],
+    )
+
+
+def hand_gae(values, next_values, rewards, done, terminated, gamma, lmbda) -> list[float]:
+    """A_t = delta_t + gamma lambda (1 - done_t) A_{t+1}, delta_t = r + gamma V' (1 - term) - V."""
+    advantages, running = [0.0] * len(rewards), 0.0
+    for t in reversed(range(len(rewards))):
+        delta = rewards[t] + gamma * next_values[t] * (1 - terminated[t]) - values[t]
+        running = delta + gamma * lmbda * (1 - done[t]) * running
+        advantages[t] = running
+    return advantages
+
+
+def state_values(critic, obs: torch.Tensor) -> list[float]:
+    """V(s) of each row of ``obs`` [1, T, D], straight from the critic network."""
+    with torch.no_grad():
+        values = critic(TensorDict({"observation": obs}, obs.shape[:-1]))["state_value"]
+    return values.flatten().tolist()
+
+
+# --------------------------------------------------------------------------- config and nets
+def test_defaults():
+    cfg = A2CConfig()
+    a2c.validate_a2c_config(cfg)
+    assert cfg.hidden_sizes == [256, 256] and cfg.lr == 1e-3 and cfg.gamma == 0.99
+    assert (cfg.gae_lambda, cfg.entropy_coef, cfg.critic_coef) == (0.95, 0.01, 0.5)
+    assert (cfg.num_envs, cfg.frames_per_batch, cfg.init_random_frames) == (16, 1024, 0)
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "match"),
+    [
+        ("activation", "sigmoid", "algo.activation"),
+        ("critic_loss", "huber", "algo.critic_loss"),
+        ("gae_lambda", 1.5, "algo.gae_lambda"),
+        ("gamma", 0.0, "algo.gamma"),
+        ("lr", 0.0, "algo.lr"),
+        ("entropy_coef", -0.1, "algo.entropy_coef"),
+        ("frames_per_batch", 1000, "algo.frames_per_batch"),
+        ("max_grad_norm", 0.0, "algo.max_grad_norm"),
+        ("init_scale", 1e-5, "algo.init_scale"),
+        ("hidden_sizes", [], "algo.hidden_sizes"),
+    ],
+)
+def test_validate_names_the_field(field, value, match):
+    cfg = dataclasses.replace(A2CConfig(), **{field: value})
+    with pytest.raises(UsvConfigError, match=match):
+        a2c.validate_a2c_config(cfg)
+
+
+def test_network_shapes_follow_the_action_spec():
+    cfg = A2CConfig()
+    weight_shapes = lambda net: [tuple(p.shape) for n, p in net.named_parameters() if "weight" in n]  # noqa: E731
+    assert weight_shapes(a2c.make_actor(cfg, OBS_DIM, BOX)) == [(256, 19), (256, 256), (4, 256)]
+    assert weight_shapes(a2c.make_actor(cfg, OBS_DIM, FIVE)) == [(256, 19), (256, 256), (5, 256)]
+    assert weight_shapes(a2c.make_critic(cfg, OBS_DIM)) == [(256, 19), (256, 256), (1, 256)]
+    with pytest.raises(UsvConfigError, match="env.action_space"):
+        a2c.make_actor(cfg, OBS_DIM, OneHot(n=5, shape=(3, 5)))
+
+
+# --------------------------------------------------------------------------- GAE
+@pytest.mark.parametrize("gamma, lmbda", [(0.9, 0.8), (0.99, 1.0)])
+def test_gae_by_hand(gamma, lmbda):
+    torch.manual_seed(0)
+    cfg = small_cfg(gamma=gamma, gae_lambda=lmbda)
+    actor, critic = a2c.make_actor(cfg, OBS_DIM, BOX), a2c.make_critic(cfg, OBS_DIM)
+    loss = a2c.make_loss(cfg, actor, critic)
+    td = hand_trajectory()
+    values = state_values(critic, td["observation"])
+    next_values = state_values(critic, td["next", "observation"])
+    flat = lambda key: td["next", key].flatten().float().tolist()  # noqa: E731
+    expected = hand_gae(
+        values, next_values, flat("reward"), flat("done"), flat("terminated"), gamma, lmbda
+    )
+    out = a2c.compute_advantage(loss, td.clone())
+    assert out["advantage"].shape == (1, 6, 1)
+    torch.testing.assert_close(out["advantage"].flatten(), torch.tensor(expected))
+    target = torch.tensor(expected) + torch.tensor(values)  # critic regresses on A + V
+    torch.testing.assert_close(out["value_target"].flatten(), target)
+    torch.testing.assert_close(out["state_value"].flatten(), torch.tensor(values))
+
+
+def test_gae_is_per_boat_and_normalised():
+    torch.manual_seed(1)
+    cfg = small_cfg(gamma=0.9, gae_lambda=0.8, normalize_advantage=True)
+    actor, critic = a2c.make_actor(cfg, OBS_DIM, BOX), a2c.make_critic(cfg, OBS_DIM)
+    loss = a2c.make_loss(cfg, actor, critic)
+    two = torch.cat([hand_trajectory(0), hand_trajectory(1)], dim=0)  # [2, 6]: two boats
+    raw = []
+    for boat in range(2):
+        td = two[boat : boat + 1]
+        flat = lambda key, td=td: td["next", key].flatten().float().tolist()  # noqa: E731
+        raw += hand_gae(
+            state_values(critic, td["observation"]),
+            state_values(critic, td["next", "observation"]),
+            flat("reward"),
+            flat("done"),
+            flat("terminated"),
+            0.9,
+            0.8,
+        )
+    raw = torch.tensor(raw)
+    out = a2c.compute_advantage(loss, two.clone())
+    normalised = (raw - raw.mean()) / raw.std()
+    torch.testing.assert_close(out["advantage"].flatten(), normalised, atol=1e-4, rtol=1e-4)
+
+
+# --------------------------------------------------------------------------- loss terms
+def test_actor_critic_and_entropy_terms_by_hand_tanh_normal():
+    torch.manual_seed(2)
+    cfg = small_cfg(entropy_coef=0.05, critic_coef=0.5)
+    actor, critic = a2c.make_actor(cfg, OBS_DIM, BOX), a2c.make_critic(cfg, OBS_DIM)
+    loss = a2c.make_loss(cfg, actor, critic)
+    td = hand_trajectory()
+    td["advantage"] = torch.tensor([0.5, -1.0, 2.0, 0.25, -0.75, 1.5]).reshape(1, 6, 1)
+    td["value_target"] = torch.tensor([1.0, 0.0, -1.0, 2.0, 0.5, -0.5]).reshape(1, 6, 1)
+    with torch.no_grad():
+        params = actor.module[0](td.select("observation").clone())  # loc, scale of the net
+    loc, scale, a = params["loc"], params["scale"], td["action"]
+    u = torch.atanh(a)  # TanhNormal on [-1, 1]: a = tanh(u), u ~ N(loc, scale)
+    log_normal = -((u - loc) ** 2) / (2 * scale**2) - scale.log() - 0.5 * math.log(2 * math.pi)
+    log_prob = (log_normal - torch.log1p(-(a**2))).sum(-1, keepdim=True)
+    out = loss(td)
+    expected = -(log_prob * td["advantage"]).mean()
+    torch.testing.assert_close(out["loss_objective"], expected, atol=1e-5, rtol=1e-5)
+    values = torch.tensor(state_values(critic, td["observation"])).reshape(1, 6, 1)
+    critic_expected = 0.5 * ((td["value_target"] - values) ** 2).mean()
+    torch.testing.assert_close(out["loss_critic"], critic_expected)
+    # entropy bonus: the loss *subtracts* coef * H, so more entropy lowers the loss
+    torch.testing.assert_close(out["loss_entropy"], -0.05 * out["entropy"])
+
+
+def test_actor_and_entropy_terms_by_hand_categorical():
+    torch.manual_seed(3)
+    cfg = small_cfg(entropy_coef=0.1)
+    actor, critic = a2c.make_actor(cfg, OBS_DIM, FIVE), a2c.make_critic(cfg, OBS_DIM)
+    loss = a2c.make_loss(cfg, actor, critic)
+    td = hand_trajectory().exclude("action")
+    td["action"] = torch.tensor([[0, 4, 2, 1, 3, 2]])
+    td["advantage"] = torch.tensor([0.5, -1.0, 2.0, 0.25, -0.75, 1.5]).reshape(1, 6, 1)
+    td["value_target"] = torch.zeros(1, 6, 1)
+    with torch.no_grad():
+        logits = actor.module[0](td.select("observation").clone())["logits"]
+    log_p = torch.log_softmax(logits, dim=-1)
+    chosen = log_p.gather(-1, td["action"].unsqueeze(-1))
+    out = loss(td)
+    torch.testing.assert_close(out["loss_objective"], -(chosen * td["advantage"]).mean())
+    entropy = -(log_p.exp() * log_p).sum(-1).mean()
+    torch.testing.assert_close(out["entropy"], entropy)
+    torch.testing.assert_close(out["loss_entropy"], -0.1 * entropy)
+    assert out["loss_entropy"] < 0
+
+
+def test_entropy_step_raises_entropy():
+    """With only the entropy term weighted, a gradient step makes the policy more random."""
+    torch.manual_seed(4)
+    cfg = small_cfg(entropy_coef=1.0, critic_coef=0.0, lr=1e-2, max_grad_norm=None)
+    actor, critic = a2c.make_actor(cfg, OBS_DIM, FIVE), a2c.make_critic(cfg, OBS_DIM)
+    loss = a2c.make_loss(cfg, actor, critic)
+    optimizer = a2c.make_optimizer(cfg, loss)
+    td = hand_trajectory().exclude("action")
+    td["action"] = torch.tensor([[0, 4, 2, 1, 3, 2]])
+    td["advantage"] = torch.zeros(1, 6, 1)  # no policy-gradient signal
+    td["value_target"] = torch.zeros(1, 6, 1)
+    before = a2c.a2c_update(td, loss, optimizer, cfg)["entropy"]
+    after = float(loss(td)["entropy"])
+    assert after > before
+
+
+# --------------------------------------------------------------------------- policies
+@pytest.mark.parametrize("spec", [BOX, FIVE], ids=["continuous", "discrete5"])
+def test_greedy_is_deterministic_and_stochastic_stays_valid(spec):
+    torch.manual_seed(5)
+    cfg = small_cfg()
+    actor = a2c.make_actor(cfg, OBS_DIM, spec)
+    greedy = a2c.GreedyPolicy(actor)
+    td = TensorDict({"observation": 3 * torch.randn(256, OBS_DIM)}, [256])
+    with torch.no_grad():
+        net = actor.module[0](td.clone())
+        first = greedy(td.clone())["action"]
+        with set_exploration_type(ExplorationType.RANDOM):  # greedy whatever the context
+            second = greedy(td.clone())["action"]
+        with set_exploration_type(ExplorationType.DETERMINISTIC):  # as run_episodes calls it
+            third = actor(td.clone())["action"]
+        with set_exploration_type(ExplorationType.RANDOM):
+            samples = [actor(td.clone())["action"] for _ in range(2)]
+    assert torch.equal(first, second) and torch.equal(first, third)
+    assert not torch.equal(samples[0], samples[1])
+    if spec is BOX:
+        torch.testing.assert_close(first, torch.tanh(net["loc"]))
+        for action in samples:
+            assert action.shape == (256, 2) and action.abs().max() <= 1.0
+    else:
+        assert torch.equal(first, net["logits"].argmax(-1))
+        for action in samples:
+            assert action.shape == (256,) and action.dtype == torch.int64
+            assert int(action.min()) >= 0 and int(action.max()) < 5
+
+
+def test_lr_annealing():
+    cfg = small_cfg(anneal_lr=True, lr=1e-3, lr_annealing_frames=1000)
+    assert a2c.learning_rate(cfg, 0) == pytest.approx(1e-3)
+    assert a2c.learning_rate(cfg, 250) == pytest.approx(0.75e-3)
+    assert a2c.learning_rate(cfg, 5000) == 0.0
+    assert a2c.learning_rate(small_cfg(), 5000) == pytest.approx(1e-3)
+
+
+# --------------------------------------------------------------------------- the real env
+@pytest.fixture(scope="module")
+def composed():
+    """``compose`` with ``algo=a2c`` (the schema stored here until config.py registers it)."""
+    from usv_rl import compose
+
+    ConfigStore.instance().store(group="algo", name="a2c_schema", node=A2CConfig)
+
+    def _compose(*overrides: str):
+        return compose(["algo=a2c", "logger=none", *overrides])
+
+    return _compose
+
+
+def test_yaml_matches_the_schema_defaults(composed):
+    cfg = composed()
+    assert OmegaConf.to_object(cfg.algo) == A2CConfig()
+
+
+def agent_and_batch(composed, env_group: str, seed: int = 0):
+    """An A2CAgent (small nets, 4 boats) on the real env and one 16-frame batch it collected."""
+    from usv_rl import make_env
+
+    cfg = composed(
+        f"env={env_group}",
+        "algo.hidden_sizes=[16,16]",
+        "algo.num_envs=4",
+        "algo.frames_per_batch=16",
+    )
+    torch.manual_seed(seed)
+    env = make_env(cfg, batch_size=4, seed=seed)
+    agent = make_agent(cfg.algo, env)
+    collector = agent.make_collector(env, total_frames=16)
+    batch = next(iter(collector))
+    collector.shutdown()
+    return agent, batch, env
+
+
+@pytest.mark.parametrize("env_group", ["kinematic", "discrete5"])
+def test_learn_on_real_env_batch(composed, env_group):
+    agent, batch, _ = agent_and_batch(composed, env_group)
+    assert isinstance(agent, A2CAgent) and batch.shape == (4, 4)
+    if env_group == "discrete5":
+        assert batch["action"].dtype == torch.int64
+        assert int(batch["action"].min()) >= 0 and int(batch["action"].max()) < 5
+    else:
+        assert batch["action"].shape == (4, 4, 2) and batch["action"].abs().max() <= 1.0
+    before = [p.detach().clone() for p in agent.loss.parameters()]
+    stats = agent.learn(batch, frames=16)
+    after = list(agent.loss.parameters())
+    expected = {"loss_objective", "loss_critic", "loss_entropy", "entropy", "grad_norm", "lr"}
+    assert expected <= set(stats)
+    assert all(isinstance(v, float) and math.isfinite(v) for v in stats.values())
+    assert all(not torch.equal(b, a) for b, a in zip(before, after, strict=True))
+    assert "advantage" not in batch  # the caller's batch is left as it was
+
+
+def test_random_warmup_batches_are_not_learned(composed):
+    agent, batch, _ = agent_and_batch(composed, "discrete5")
+    agent._random_frames = 32
+    before = [p.detach().clone() for p in agent.loss.parameters()]
+    assert set(agent.learn(batch, frames=32)) == {"lr"}  # frames 16..31: random policy
+    assert all(torch.equal(b, a) for b, a in zip(before, agent.loss.parameters(), strict=True))
+    assert "loss_objective" in agent.learn(batch, frames=48)  # frames 32..47: the policy's
+
+
+def test_state_dict_round_trip(composed):
+    agent, batch, env = agent_and_batch(composed, "kinematic", seed=0)
+    agent.learn(batch, frames=16)
+    buffer = io.BytesIO()
+    torch.save(agent.state_dict(), buffer)  # as checkpoint.py writes it
+    buffer.seek(0)
+    torch.manual_seed(123)
+    other = A2CAgent(agent.cfg, env)
+    other.load_state_dict(torch.load(buffer, weights_only=False))
+    for p, q in zip(agent.loss.parameters(), other.loss.parameters(), strict=True):
+        assert torch.equal(p, q)
+    td = TensorDict({"observation": torch.randn(8, OBS_DIM)}, [8])
+    with torch.no_grad():
+        mine, theirs = agent.greedy_policy(td.clone()), other.greedy_policy(td.clone())
+    assert torch.equal(mine["action"], theirs["action"])
+    # the optimiser's moments came too: the next step is the same in both
+    for a in (agent, other):
+        torch.manual_seed(9)
+        a.learn(batch.clone(), frames=32)
+    for p, q in zip(agent.loss.parameters(), other.loss.parameters(), strict=True):
+        torch.testing.assert_close(p, q)
+
+
+def test_greedy_evaluation_runs(composed):
+    from usv_rl import make_env
+    from usv_rl.evaluation import run_episodes
+
+    cfg = composed("env.max_steps=5", "algo.hidden_sizes=[16,16]", "algo.num_envs=2")
+    torch.manual_seed(0)
+    env = make_env(cfg, batch_size=2, seed=0)
+    agent = make_agent(cfg.algo, env)
+    first, second = run_episodes(env, agent.greedy_policy), run_episodes(env, agent.greedy_policy)
+    assert (first["steps"] <= 5).all()
+    for i in range(2):
+        assert (first["trajectories"][i] == second["trajectories"][i]).all()

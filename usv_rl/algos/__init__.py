@@ -1,0 +1,30 @@
+"""Algorithms: one module of builders each, and an agent object the shared loop drives.
+
+An agent has ``policy`` (exploring, for the collector), ``greedy_policy`` (for evaluation),
+``make_collector(env, total_frames=, warmup=)``, ``learn(batch, frames) -> metrics``,
+``state_dict()`` and ``load_state_dict()``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from omegaconf import DictConfig, OmegaConf
+
+from usv_rl.errors import UsvConfigError
+
+ALGORITHMS = ("ddpg", "a2c")
+
+
+def make_agent(cfg_algo: DictConfig | Any, env: Any) -> Any:
+    """The agent named by ``cfg_algo.name``, built for ``env``."""
+    cfg = OmegaConf.to_object(cfg_algo) if isinstance(cfg_algo, DictConfig) else cfg_algo
+    if cfg.name == "ddpg":
+        from usv_rl.algos.ddpg import DDPGAgent
+
+        return DDPGAgent(cfg, env)
+    if cfg.name == "a2c":
+        from usv_rl.algos.a2c import A2CAgent
+
+        return A2CAgent(cfg, env)
+    raise UsvConfigError(f"algo.name: {cfg.name!r} is not one of {', '.join(ALGORITHMS)}")

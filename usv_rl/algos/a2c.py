@@ -1,0 +1,341 @@
+"""Advantage Actor-Critic builders: the paper's "full Actor-Critic" baseline of Table 4.
+
+Shaped like TorchRL's ``sota-implementations/a2c``: a stochastic ``ProbabilisticActor`` and a
+state-value ``ValueOperator`` of the same sizes as DDPG's networks, ``A2CLoss`` with an entropy
+bonus, and generalised advantage estimation (``GAE``) on every collected ``[num_envs, T]`` batch.
+A2C is on-policy: each batch is used for ``updates_per_batch`` gradient steps, then dropped.
+
+The policy follows the env's action spec:
+
+* ``Bounded`` (``env.action_space=continuous``): MLP -> (loc, scale) with ``NormalParamExtractor``
+  (scale through a biased softplus, ``init_scale`` where the network outputs 0) -> ``TanhNormal``
+  squashed onto the action box. Its deterministic action is ``tanh(loc)`` mapped onto the box.
+  ``TanhNormal`` has no closed-form entropy, so ``A2CLoss`` estimates it from
+  ``samples_mc_entropy`` samples.
+* ``Categorical`` (``env=discrete5``): MLP -> logits -> ``torch.distributions.Categorical`` over
+  the action indices; its deterministic action is the argmax.
+
+Per batch, with ``V`` the critic, ``d`` = ``("next", "done")`` and ``term`` = ``terminated``::
+
+    delta_t = r_t + gamma (1 - term_t) V(s'_t) - V(s_t)
+    A_t = delta_t + gamma lambda (1 - d_t) A_{t+1}              (GAE, per boat, backwards in t)
+    loss = -mean(log pi(a_t | s_t) A_t) + critic_coef mean((A_t + V_old(s_t) - V(s_t))^2)
+           - entropy_coef mean(H[pi(. | s_t)])
+
+``A_t`` is standardised over the batch when ``normalize_advantage`` (the critic target is not).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import NormalParamExtractor, TensorDictModule, TensorDictModuleBase
+from torch import nn
+from torchrl.collectors import Collector
+from torchrl.data import Bounded, Categorical, TensorSpec
+from torchrl.envs import EnvBase
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+from torchrl.modules import MLP, ProbabilisticActor, TanhNormal, ValueOperator
+from torchrl.objectives import A2CLoss, ValueEstimators
+
+from usv_rl.errors import UsvConfigError
+
+ACTIVATIONS: dict[str, type[nn.Module]] = {"relu": nn.ReLU, "tanh": nn.Tanh, "elu": nn.ELU}
+CRITIC_LOSSES = ("l2", "smooth_l1", "l1")
+
+# The entries A2C needs from a collector batch; GAE and the loss write their own keys beside them.
+BATCH_KEYS: tuple[Any, ...] = (
+    "observation",
+    "action",
+    ("next", "observation"),
+    ("next", "reward"),
+    ("next", "done"),
+    ("next", "terminated"),
+    ("next", "truncated"),
+)
+
+
+@dataclass
+class A2CConfig:
+    """A2C hyperparameters (Hydra node ``algo``); sizes and learning rate as the paper's DDPG."""
+
+    name: str = "a2c"
+    # networks: actor 19 -> 256 -> 256 -> 2 x (loc, scale) or 5 logits; critic 19 -> 256 -> 256 -> 1
+    hidden_sizes: list[int] = field(default_factory=lambda: [256, 256])
+    activation: str = "tanh"  # relu | tanh | elu
+    init_scale: float = 1.0  # policy std (before tanh) where the scale output is 0
+    min_scale: float = 1e-4  # lower bound of that std
+    # optimisation: one Adam over actor and critic
+    lr: float = 1e-3  # the paper's learning rate (section 3.2.3)
+    anneal_lr: bool = False  # decay lr linearly to 0 over lr_annealing_frames
+    lr_annealing_frames: int = 1_000_000
+    max_grad_norm: float | None = 0.5  # L2 clip over all parameters; None: no clipping
+    updates_per_batch: int = 1  # gradient steps on each whole batch (1 = plain A2C)
+    # loss
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    normalize_advantage: bool = True  # standardise the advantages of each batch
+    entropy_coef: float = 0.01
+    critic_coef: float = 0.5
+    critic_loss: str = "l2"  # l2 | smooth_l1 | l1
+    samples_mc_entropy: int = 1  # Monte-Carlo samples for the TanhNormal entropy
+    # collection: on-policy, no replay
+    num_envs: int = 16
+    frames_per_batch: int = 1024  # 64 steps per boat per batch
+    init_random_frames: int = 0  # uniform-random warm-up frames (no learning from them)
+
+
+def validate_a2c_config(cfg: A2CConfig) -> None:
+    """Raise :class:`UsvConfigError` naming the first bad ``algo.*`` field."""
+    if cfg.activation not in ACTIVATIONS:
+        raise UsvConfigError(
+            f"algo.activation: {cfg.activation!r} is not one of {list(ACTIVATIONS)}"
+        )
+    if cfg.critic_loss not in CRITIC_LOSSES:
+        raise UsvConfigError(
+            f"algo.critic_loss: {cfg.critic_loss!r} is not one of {list(CRITIC_LOSSES)}"
+        )
+    if len(cfg.hidden_sizes) == 0 or any(int(h) < 1 for h in cfg.hidden_sizes):
+        raise UsvConfigError(f"algo.hidden_sizes: {list(cfg.hidden_sizes)} must be positive sizes")
+    positive = ("lr", "lr_annealing_frames", "updates_per_batch", "samples_mc_entropy")
+    positive += ("num_envs", "frames_per_batch", "min_scale")
+    for name in positive:
+        if not getattr(cfg, name) > 0:
+            raise UsvConfigError(f"algo.{name}: {getattr(cfg, name)} must be > 0")
+    for name in ("gamma", "gae_lambda"):
+        if not 0.0 < getattr(cfg, name) <= 1.0:
+            raise UsvConfigError(f"algo.{name}: {getattr(cfg, name)} must be in (0, 1]")
+    for name in ("entropy_coef", "critic_coef", "init_random_frames"):
+        if getattr(cfg, name) < 0:
+            raise UsvConfigError(f"algo.{name}: {getattr(cfg, name)} must be >= 0")
+    if not cfg.init_scale > cfg.min_scale:
+        raise UsvConfigError(
+            f"algo.init_scale: {cfg.init_scale} must be > min_scale={cfg.min_scale}"
+        )
+    if cfg.max_grad_norm is not None and not cfg.max_grad_norm > 0:
+        raise UsvConfigError(f"algo.max_grad_norm: {cfg.max_grad_norm} must be > 0 or null")
+    if cfg.frames_per_batch % cfg.num_envs:
+        raise UsvConfigError(
+            f"algo.frames_per_batch: {cfg.frames_per_batch} is not a multiple of "
+            f"num_envs={cfg.num_envs}"
+        )
+
+
+def _mlp(cfg: A2CConfig, in_features: int, out_features: int) -> MLP:
+    """Fully connected net with the configured hidden sizes and activation."""
+    return MLP(
+        in_features=in_features,
+        out_features=out_features,
+        num_cells=[int(h) for h in cfg.hidden_sizes],
+        activation_class=ACTIVATIONS[cfg.activation],
+    )
+
+
+def _box(action_spec: Bounded) -> tuple[torch.Tensor, torch.Tensor]:
+    """Per-dimension (low, high) of a (possibly batched) Bounded action spec."""
+    dim = action_spec.shape[-1]
+    low = torch.as_tensor(action_spec.space.low).reshape(-1, dim)[0].float()
+    high = torch.as_tensor(action_spec.space.high).reshape(-1, dim)[0].float()
+    return low, high
+
+
+def make_actor(cfg: A2CConfig, obs_dim: int, action_spec: TensorSpec) -> ProbabilisticActor:
+    """pi(a|s): TanhNormal on a Bounded action spec, Categorical on a Categorical one."""
+    if isinstance(action_spec, Bounded):
+        low, high = _box(action_spec)
+        scale_mapping = f"biased_softplus_{cfg.init_scale!r}_{cfg.min_scale!r}"
+        net = nn.Sequential(
+            _mlp(cfg, obs_dim, 2 * low.numel()),
+            NormalParamExtractor(scale_mapping=scale_mapping, scale_lb=cfg.min_scale),
+        )
+        module = TensorDictModule(net, in_keys=["observation"], out_keys=["loc", "scale"])
+        return ProbabilisticActor(
+            module,
+            in_keys=["loc", "scale"],
+            spec=Bounded(low=low, high=high, shape=low.shape),
+            distribution_class=TanhNormal,
+            distribution_kwargs={"low": low, "high": high, "tanh_loc": False},
+            return_log_prob=True,
+            default_interaction_type=ExplorationType.RANDOM,
+        )
+    if isinstance(action_spec, Categorical):
+        n = int(action_spec.n)
+        net = _mlp(cfg, obs_dim, n)
+        module = TensorDictModule(net, in_keys=["observation"], out_keys=["logits"])
+        return ProbabilisticActor(
+            module,
+            in_keys=["logits"],
+            spec=Categorical(n=n, shape=(), dtype=action_spec.dtype),
+            distribution_class=torch.distributions.Categorical,
+            return_log_prob=True,
+            default_interaction_type=ExplorationType.RANDOM,
+        )
+    kind = type(action_spec).__name__
+    raise UsvConfigError(f"env.action_space: A2C needs a Bounded or Categorical spec, got {kind}")
+
+
+def make_critic(cfg: A2CConfig, obs_dim: int) -> ValueOperator:
+    """V(s): ``observation`` -> 256 -> 256 -> 1 ``state_value``."""
+    return ValueOperator(_mlp(cfg, obs_dim, 1), in_keys=["observation"])
+
+
+def make_loss(cfg: A2CConfig, actor: ProbabilisticActor, critic: ValueOperator) -> A2CLoss:
+    """``A2CLoss`` (entropy bonus, weighted critic loss) with a GAE value estimator."""
+    loss = A2CLoss(
+        actor_network=actor,
+        critic_network=critic,
+        entropy_bonus=cfg.entropy_coef > 0,
+        samples_mc_entropy=cfg.samples_mc_entropy,
+        entropy_coeff=cfg.entropy_coef,
+        critic_coeff=cfg.critic_coef,
+        loss_critic_type=cfg.critic_loss,
+    )
+    loss.make_value_estimator(
+        ValueEstimators.GAE,
+        gamma=cfg.gamma,
+        lmbda=cfg.gae_lambda,
+        average_gae=cfg.normalize_advantage,
+    )
+    return loss
+
+
+@torch.no_grad()
+def compute_advantage(loss: A2CLoss, batch: TensorDictBase) -> TensorDictBase:
+    """Write ``advantage``, ``value_target`` and ``state_value`` into a ``[N, T]`` batch (GAE)."""
+    if batch.ndim != 2:
+        raise ValueError(f"expected a [num_envs, T] batch, got batch_size {tuple(batch.shape)}")
+    params = loss.critic_network_params.detach()
+    return loss.value_estimator(batch, params=params, target_params=params)
+
+
+def make_optimizer(cfg: A2CConfig, loss: A2CLoss) -> torch.optim.Adam:
+    """One Adam over the actor's and the critic's parameters."""
+    return torch.optim.Adam(loss.parameters(), lr=cfg.lr)
+
+
+def learning_rate(cfg: A2CConfig, frames: int) -> float:
+    """``lr``, or with ``anneal_lr`` decayed linearly to 0 at ``lr_annealing_frames``."""
+    if not cfg.anneal_lr:
+        return cfg.lr
+    return cfg.lr * max(0.0, 1.0 - frames / cfg.lr_annealing_frames)
+
+
+def make_collector(
+    cfg: A2CConfig,
+    env: EnvBase,
+    policy: TensorDictModuleBase,
+    *,
+    total_frames: int = -1,
+    device: str | torch.device = "cpu",
+) -> Collector:
+    """Single-process collector yielding ``[num_envs, frames_per_batch / num_envs]`` batches."""
+    if env.batch_size.numel() != cfg.num_envs:
+        raise UsvConfigError(
+            f"algo.num_envs: {cfg.num_envs} but the env has batch_size {tuple(env.batch_size)}"
+        )
+    return Collector(
+        env,
+        policy,
+        frames_per_batch=cfg.frames_per_batch,
+        total_frames=total_frames,
+        init_random_frames=cfg.init_random_frames,
+        exploration_type=ExplorationType.RANDOM,
+        device=device,
+        reset_at_each_iter=False,  # episodes run across batches; GAE bootstraps at the cut
+    )
+
+
+def a2c_update(
+    batch: TensorDictBase, loss: A2CLoss, optimizer: torch.optim.Optimizer, cfg: A2CConfig
+) -> dict[str, float]:
+    """One gradient step on the whole batch (which already holds its advantages)."""
+    loss_td = loss(batch)
+    total = loss_td["loss_objective"] + loss_td["loss_critic"]
+    if "loss_entropy" in loss_td:
+        total = total + loss_td["loss_entropy"]
+    optimizer.zero_grad(set_to_none=True)
+    total.backward()
+    params = [p for group in optimizer.param_groups for p in group["params"]]
+    max_norm = float("inf") if cfg.max_grad_norm is None else cfg.max_grad_norm
+    grad_norm = nn.utils.clip_grad_norm_(params, max_norm)  # the norm before clipping
+    optimizer.step()
+    stats = {k: float(v.detach()) for k, v in loss_td.items() if k.startswith("loss_")}
+    if "entropy" in loss_td:
+        stats["entropy"] = float(loss_td["entropy"])
+    stats["loss"] = float(total.detach())
+    stats["grad_norm"] = float(grad_norm)
+    return stats
+
+
+class GreedyPolicy(TensorDictModuleBase):
+    """An actor run under ``ExplorationType.DETERMINISTIC``: tanh(loc) or argmax(logits)."""
+
+    def __init__(self, actor: ProbabilisticActor) -> None:
+        super().__init__()
+        self.actor = actor
+        self.in_keys = list(actor.in_keys)
+        self.out_keys = list(actor.out_keys)
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        """The actor's deterministic action, whatever exploration context the caller is in."""
+        with set_exploration_type(ExplorationType.DETERMINISTIC):
+            return self.actor(tensordict)
+
+
+class A2CAgent:
+    """The pieces above wired together for the shared training loop in :mod:`usv_rl.train`."""
+
+    def __init__(self, cfg: A2CConfig, env: EnvBase) -> None:
+        validate_a2c_config(cfg)
+        self.cfg = cfg
+        obs_dim = env.observation_spec["observation"].shape[-1]
+        self.actor = make_actor(cfg, obs_dim, env.action_spec)
+        self.critic = make_critic(cfg, obs_dim)
+        self.loss = make_loss(cfg, self.actor, self.critic)
+        self.optimizer = make_optimizer(cfg, self.loss)
+        self.greedy_policy = GreedyPolicy(self.actor)
+        self._random_frames = cfg.init_random_frames
+
+    @property
+    def policy(self) -> ProbabilisticActor:
+        """The stochastic actor (samples under the collector's RANDOM exploration type)."""
+        return self.actor
+
+    def make_collector(self, env: EnvBase, *, total_frames: int, warmup: bool = True) -> Collector:
+        """The collector; ``warmup=False`` (resuming) skips the random warm-up frames."""
+        cfg = self.cfg if warmup else dataclasses.replace(self.cfg, init_random_frames=0)
+        self._random_frames = cfg.init_random_frames
+        return make_collector(cfg, env, self.policy, total_frames=total_frames)
+
+    def learn(self, batch: TensorDictBase, frames: int) -> dict[str, float]:
+        """GAE on the batch, then ``updates_per_batch`` gradient steps on all of it."""
+        lr = learning_rate(self.cfg, frames)
+        for group in self.optimizer.param_groups:
+            group["lr"] = lr
+        stats = {"lr": lr}
+        if frames - batch.numel() < self._random_frames:  # collected by the random policy
+            return stats
+        data = compute_advantage(self.loss, batch.select(*BATCH_KEYS))
+        stats["advantage_abs"] = float(data["advantage"].abs().mean())
+        stats["value"] = float(data["state_value"].mean())
+        stats["value_target"] = float(data["value_target"].mean())
+        totals: dict[str, float] = {}
+        for _ in range(self.cfg.updates_per_batch):
+            for key, value in a2c_update(data, self.loss, self.optimizer, self.cfg).items():
+                totals[key] = totals.get(key, 0.0) + value
+        stats.update({key: value / self.cfg.updates_per_batch for key, value in totals.items()})
+        return stats
+
+    def state_dict(self) -> dict[str, Any]:
+        """Actor and critic parameters and the optimiser state."""
+        return {"loss": self.loss.state_dict(), "optimizer": self.optimizer.state_dict()}
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        """Restore what :meth:`state_dict` saved."""
+        self.loss.load_state_dict(state["loss"])
+        self.optimizer.load_state_dict(state["optimizer"])

@@ -1,0 +1,174 @@
+"""Greedy evaluation: one episode per boat, all boats at once, scored by the env's own counters.
+
+Every method (DDPG, A2C, A* sailed by a line-of-sight follower) is scored by this one function,
+so that reward, steps, path length and turns come from the same metric code.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from tensordict import TensorDictBase
+from torchrl.envs import TransformedEnv
+from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
+
+EVAL_KEYS = (
+    "algorithm",
+    "map",
+    "episodes",
+    "success_rate",
+    "avg_reward",
+    "avg_steps",
+    "path_length_m",
+    "turns",
+    "collisions",
+)
+
+
+def run_episodes(
+    env: TransformedEnv, policy: Callable[[TensorDictBase], TensorDictBase]
+) -> dict[str, Any]:
+    """Run each boat of ``env`` for one episode with ``policy``; per-boat results as arrays."""
+    n = env.batch_size[0]
+    max_steps = int(env.base_env.env_cfg.max_steps)
+    finished = torch.zeros(n, dtype=torch.bool)
+    results = {
+        "reward": torch.zeros(n),
+        "steps": torch.zeros(n, dtype=torch.int64),
+        "success": torch.zeros(n, dtype=torch.bool),
+        "path_length_m": torch.zeros(n),
+        "turns": torch.zeros(n, dtype=torch.int64),
+        "collisions": torch.zeros(n, dtype=torch.int64),
+    }
+    with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+        td = env.reset()
+        positions = [td["position"].clone()]
+        for _ in range(max_steps):
+            td = policy(td)
+            full = env.step(td)
+            nxt = full["next"]
+            active = ~finished
+            positions.append(nxt["position"].clone())
+            done = nxt["done"].reshape(n) & active
+            results["reward"] += torch.where(active, nxt["reward"].reshape(n), 0.0)
+            for key in ("path_length_m", "turns", "collisions", "success"):
+                results[key] = torch.where(active, nxt[key].reshape(n), results[key])
+            results["steps"] = torch.where(active, nxt["step_count"].reshape(n), results["steps"])
+            finished |= done
+            if bool(finished.all()):
+                break
+            td = step_mdp(full)
+    out = {key: value.numpy() for key, value in results.items()}
+    track = torch.stack(positions).numpy()  # [T + 1, N, 2]
+    out["trajectories"] = [track[: out["steps"][i] + 1, i] for i in range(n)]
+    return out
+
+
+def _mean(values: np.ndarray) -> float | None:
+    return float(np.mean(values)) if len(values) else None
+
+
+def summarize(per_boat: dict[str, Any], *, algorithm: str, map_name: str) -> dict[str, Any]:
+    """The eval.json record. Path length and turns are means over successful episodes only."""
+    success = per_boat["success"].astype(bool)
+    return {
+        "algorithm": algorithm,
+        "map": map_name,
+        "episodes": int(len(success)),
+        "success_rate": float(success.mean()) if len(success) else 0.0,
+        "avg_reward": float(per_boat["reward"].mean()),
+        "avg_steps": float(per_boat["steps"].mean()),
+        "path_length_m": _mean(per_boat["path_length_m"][success]),
+        "turns": _mean(per_boat["turns"][success]),
+        "collisions": float(per_boat["collisions"].mean()),
+    }
+
+
+def write_json(record: dict[str, Any] | Sequence[dict[str, Any]], path: str | Path) -> Path:
+    """Write a JSON file (NaN written as null), creating folders."""
+
+    def clean(value: Any) -> Any:
+        if isinstance(value, float) and math.isnan(value):
+            return None
+        if isinstance(value, dict):
+            return {k: clean(v) for k, v in value.items()}
+        if isinstance(value, list | tuple):
+            return [clean(v) for v in value]
+        return value
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(clean(record), indent=2))
+    return path
+
+
+def held_out_maps(cfg_map: Any, n: int, seed: int) -> list:
+    """``n`` seeded random maps of the config's size and random parameters (never trained on
+    when ``seed`` differs from the training pool's ``map.seed``)."""
+    from omegaconf import OmegaConf
+
+    from usv_rl.maps import map_pool
+
+    random_cfg = OmegaConf.merge(cfg_map, {"source": "random", "name": "held-out"})
+    return map_pool(random_cfg, n, seed)
+
+
+def evaluation_sets(cfg: Any) -> dict[str, tuple[list, Any]]:
+    """The maps and env config of each evaluation set: the training map(s), and held-out maps."""
+    from omegaconf import OmegaConf
+
+    from usv_rl.maps import map_pool
+
+    budget = cfg.budget
+    jittered = OmegaConf.merge(
+        cfg,
+        {
+            "env": {
+                "start_jitter_cells": budget.eval_start_jitter_cells,
+                "start_heading_jitter_deg": budget.eval_start_heading_jitter_deg,
+            },
+            "map": {"resample": "fixed"},
+        },
+    )
+    pool = map_pool(cfg.map, cfg.map.pool_size, cfg.map.seed)
+    train_maps = [pool[i % len(pool)] for i in range(budget.eval_episodes)]
+    name = cfg.map.name or cfg.map.source
+    sets = {name: (train_maps, jittered)}
+    if budget.eval_maps > 0:
+        plain = OmegaConf.merge(cfg, {"map": {"resample": "fixed"}})
+        sets["held_out"] = (held_out_maps(cfg.map, budget.eval_maps, budget.eval_map_seed), plain)
+    return sets
+
+
+def evaluate_policy_sets(
+    cfg: Any, policy: Callable, algorithm: str, run_dir: str | Path | None = None
+) -> dict[str, dict[str, Any]]:
+    """Greedy records for every evaluation set; writes trajectory pictures into ``run_dir``."""
+    from usv_rl import make_env
+    from usv_rl.plots import plot_paths, save_png
+
+    records = {}
+    for set_name, (maps, set_cfg) in evaluation_sets(cfg).items():
+        env = make_env(set_cfg, batch_size=len(maps), maps=maps, seed=cfg.seed)
+        per_boat = run_episodes(env, policy)
+        records[set_name] = summarize(per_boat, algorithm=algorithm, map_name=set_name)
+        if run_dir is not None:
+            picture = "trajectories.png" if set_name != "held_out" else "trajectories_held_out.png"
+            fig = plot_paths(
+                maps[0],
+                {algorithm: per_boat["trajectories"][0]},
+                title=f"{algorithm} on {maps[0].name or set_name}",
+            )
+            save_png(fig, Path(run_dir) / picture)
+    return records
+
+
+def evaluate_agent_sets(cfg: Any, agent: Any, run_dir: str | Path | None = None) -> dict:
+    """:func:`evaluate_policy_sets` with the agent's greedy policy."""
+    return evaluate_policy_sets(cfg, agent.greedy_policy, cfg.algo.name, run_dir)
