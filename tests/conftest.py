@@ -1,0 +1,104 @@
+"""Shared fixtures: one tiny MLflow-tracked Hydra sweep per launcher, in one store, per session."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parent.parent
+EXPERIMENT = "usv-rl"
+SEEDS = ("0", "1")
+# Two iterations of 4 boats x 64 steps; 32-step episodes so that every iteration finishes some.
+TINY = [
+    "budget=smoke",
+    "budget.total_frames=512",
+    "budget.eval_episodes=1",
+    "budget.eval_maps=1",
+    "budget.checkpoint_every=100",
+    "env.max_steps=32",
+    "algo.num_envs=4",
+    "algo.frames_per_batch=256",
+]
+TINY_DDPG = [
+    "algo.init_random_frames=256",
+    "algo.batch_size=32",
+    "algo.buffer_size=1024",
+    "algo.utd_ratio=0.05",
+]
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """One finished ``usv-train -m`` sweep: its launcher, algorithm and Hydra sweep dir."""
+
+    launcher: str
+    algorithm: str
+    sweep_dir: Path
+
+
+@dataclass(frozen=True)
+class SweepStore:
+    """The MLflow store both sweeps logged into."""
+
+    root: Path
+    tracking_uri: str
+    experiment: str
+    seeds: tuple[str, ...]
+    sweeps: dict[str, Sweep]  # by launcher: basic, joblib
+
+
+def sandbox_env(root: Path) -> dict[str, str]:
+    """Subprocess env: repo importable, offline MLflow, HOME and caches under ``root``."""
+    env = dict(os.environ)
+    env.pop("USV_RL_PARENT_RUN_ID", None)
+    env["PYTHONPATH"] = str(REPO)
+    env["MLFLOW_DISABLE_TELEMETRY"] = "true"
+    env["DO_NOT_TRACK"] = "true"
+    env["HOME"] = str(root / "home")
+    env["MPLCONFIGDIR"] = str(root / "mplconfig")  # font cache built once, not per process
+    env["MPLBACKEND"] = "Agg"
+    return env
+
+
+def run_sweep(root: Path, launcher: str, algorithm: str) -> Sweep:
+    """``python -m usv_rl.train -m seed=0,1`` with a tiny budget into the store under ``root``."""
+    sweep_dir = root / f"sweep-{launcher}"
+    args = [
+        sys.executable,
+        "-m",
+        "usv_rl.train",
+        "-m",
+        f"seed={','.join(SEEDS)}",
+        f"algo={algorithm}",
+        *TINY,
+        *(TINY_DDPG if algorithm == "ddpg" else []),
+        f"logger.store_dir={root / 'store'}",
+        f"logger.experiment={EXPERIMENT}",
+        f"hydra.sweep.dir={sweep_dir}",
+    ]
+    if launcher == "joblib":
+        args += ["hydra/launcher=joblib", "hydra.launcher.n_jobs=2"]
+    result = subprocess.run(
+        args, cwd=root, env=sandbox_env(root), capture_output=True, text=True, timeout=600
+    )
+    assert result.returncode == 0, f"{launcher} sweep failed:\n{result.stderr[-4000:]}"
+    return Sweep(launcher=launcher, algorithm=algorithm, sweep_dir=sweep_dir)
+
+
+@pytest.fixture(scope="session")
+def sweep_store(tmp_path_factory: pytest.TempPathFactory) -> SweepStore:
+    """DDPG seeds 0,1 with the basic launcher, then A2C seeds 0,1 with joblib, one store."""
+    root = tmp_path_factory.mktemp("sweeps")
+    sweeps = {
+        "basic": run_sweep(root, "basic", "ddpg"),
+        "joblib": run_sweep(root, "joblib", "a2c"),
+    }
+    uri = f"sqlite:///{root / 'store' / 'mlflow.db'}"
+    return SweepStore(
+        root=root, tracking_uri=uri, experiment=EXPERIMENT, seeds=SEEDS, sweeps=sweeps
+    )
