@@ -147,7 +147,12 @@ def evaluation_sets(cfg: Any) -> dict[str, tuple[list, Any]]:
 
 
 def evaluate_policy_sets(
-    cfg: Any, policy: Callable, algorithm: str, run_dir: str | Path | None = None
+    cfg: Any,
+    policy: Callable,
+    algorithm: str,
+    run_dir: str | Path | None = None,
+    *,
+    training_map_only: bool = False,
 ) -> dict[str, dict[str, Any]]:
     """Greedy records for every evaluation set; writes trajectory pictures into ``run_dir``."""
     from usv_rl import make_env
@@ -155,6 +160,8 @@ def evaluate_policy_sets(
 
     records = {}
     for set_name, (maps, set_cfg) in evaluation_sets(cfg).items():
+        if training_map_only and set_name == "held_out":
+            continue
         env = make_env(set_cfg, batch_size=len(maps), maps=maps, seed=cfg.seed)
         per_boat = run_episodes(env, policy)
         records[set_name] = summarize(per_boat, algorithm=algorithm, map_name=set_name)
@@ -172,3 +179,23 @@ def evaluate_policy_sets(
 def evaluate_agent_sets(cfg: Any, agent: Any, run_dir: str | Path | None = None) -> dict:
     """:func:`evaluate_policy_sets` with the agent's greedy policy."""
     return evaluate_policy_sets(cfg, agent.greedy_policy, cfg.algo.name, run_dir)
+
+
+def shortest_length_m(cfg: Any) -> float | None:
+    """Exact shortest obstacle-free path length (m) of a fixed training map; None for random."""
+    if cfg.map.source == "random":
+        return None
+    from usv_rl.maps import map_from_config
+    from usv_rl.planners import path_length, shortest_path
+
+    m = map_from_config(cfg.map)
+    return path_length(shortest_path(m, cfg.map.clearance_cells)) * m.cell_size_m
+
+
+def is_solved(record: dict[str, Any], budget: Any, shortest_m: float | None) -> bool:
+    """The learning target: success rate, path length over the lower bound, and turns."""
+    if record["success_rate"] < budget.solved_success_rate or record["path_length_m"] is None:
+        return False
+    if shortest_m is not None and record["path_length_m"] > budget.solved_path_ratio * shortest_m:
+        return False
+    return record["turns"] <= budget.solved_max_turns

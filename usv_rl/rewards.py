@@ -35,7 +35,7 @@ class RewardConfig:
     distance_mode: str = "potential"  # sign (paper) | potential
     yaw: float = 0.5
     yaw_offset: float = 1.0
-    steering: float = 0.5
+    steering: float = 2.0
     steering_offset: float = 1.0
     step: float = -0.05
 

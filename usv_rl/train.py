@@ -29,7 +29,12 @@ from usv_rl.algos import make_agent
 from usv_rl.checkpoint import CHECKPOINT_TAG, find_checkpoint, load_checkpoint, save_checkpoint
 from usv_rl.config import CONF_DIR, register_configs
 from usv_rl.errors import check_overrides, exit_on_user_error, run_cli
-from usv_rl.evaluation import evaluate_agent_sets
+from usv_rl.evaluation import (
+    evaluate_agent_sets,
+    evaluate_policy_sets,
+    is_solved,
+    shortest_length_m,
+)
 from usv_rl.rewards import REWARD_TERMS
 from usv_rl.tracking import git_commit, make_logger
 
@@ -55,7 +60,12 @@ def _raise_keyboard_interrupt(signum, frame):  # SIGTERM -> same path as Ctrl-C
 
 
 def train(cfg: DictConfig) -> dict[str, Any]:
-    """Train ``cfg.algo`` on ``cfg.map``; returns the final evaluation records."""
+    """Train ``cfg.algo`` on ``cfg.map``.
+
+    Returns ``eval`` (the eval.json records), ``history`` (per training episode: reward, steps,
+    success), ``run_dir``, ``run_id`` and ``counters``. Outside Hydra, ``cfg.run_dir`` names the
+    output folder.
+    """
     from usv_rl import make_env
 
     budget = cfg.budget
@@ -66,7 +76,7 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     run_dir = Path(
         hydra.core.hydra_config.HydraConfig.get().runtime.output_dir
         if hydra.core.hydra_config.HydraConfig.initialized()
-        else cfg.get("run_dir") or "outputs/runs/manual"
+        else cfg.run_dir or "outputs/runs/manual"
     ).resolve()
     run_dir.mkdir(parents=True, exist_ok=True)
 
@@ -133,6 +143,8 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     previous = signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
     bar = tqdm(total=budget.total_frames, initial=counters["frames"], unit="frame", smoothing=0.1)
     status = "FINISHED"
+    shortest_m = shortest_length_m(cfg) if budget.eval_every else None
+    start_time = time.perf_counter()
     try:
         tick = time.perf_counter()
         for batch in collector:
@@ -166,6 +178,23 @@ def train(cfg: DictConfig) -> dict[str, Any]:
                 success=f"{np.mean(recent_success) if recent_success else 0:.2f}",
                 ret=f"{np.mean(recent_return) if recent_return else 0:.1f}",
             )
+            if budget.eval_every and counters["iteration"] % budget.eval_every == 0:
+                greedy = evaluate_policy_sets(
+                    cfg, agent.greedy_policy, cfg.algo.name, training_map_only=True
+                )
+                (record,) = greedy.values()
+                logger.log_metrics(
+                    {f"greedy/{k}": v for k, v in record.items() if isinstance(v, int | float)},
+                    step=counters["frames"],
+                )
+                if "solved_at_frames" not in counters and is_solved(record, budget, shortest_m):
+                    counters["solved_at_frames"] = counters["frames"]
+                    counters["solved_at_s"] = round(time.perf_counter() - start_time, 1)
+                    logger.log_metrics(
+                        {"solved_at_frames": counters["frames"]}, step=counters["frames"]
+                    )
+                    if budget.stop_when_solved:
+                        break
             if counters["iteration"] % budget.checkpoint_every == 0:
                 checkpoint()
             if budget.max_episodes and counters["episodes"] >= budget.max_episodes:
@@ -206,12 +235,20 @@ def train(cfg: DictConfig) -> dict[str, Any]:
             if isinstance(value, int | float) and value is not None
         }
         logger.log_metrics(final, step=counters["frames"])
-        return records
+        return {
+            "eval": records,
+            "history": history,
+            "run_dir": str(run_dir),
+            "run_id": logger.run_id,
+            "counters": dict(counters),
+        }
     except KeyboardInterrupt:
         status = "KILLED"
         path = checkpoint()
         logger.log_artifact(path)
-        raise
+        bar.close()
+        print(f"interrupted: checkpoint saved to {path}; resume={path}", file=sys.stderr)
+        raise SystemExit(130) from None
     except Exception:
         status = "FAILED"
         checkpoint()

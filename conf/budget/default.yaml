@@ -4,5 +4,6 @@ defaults:
   - _self_
 
 name: default
-total_frames: 200000
+total_frames: 60000
+eval_every: 10  # greedy checks on the training map, logged as greedy/*
 checkpoint_every: 25

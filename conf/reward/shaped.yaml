@@ -12,6 +12,6 @@ distance: 1.0
 distance_mode: potential
 yaw: 0.5
 yaw_offset: 1.0
-steering: 0.5
+steering: 2.0
 steering_offset: 1.0
 step: -0.05

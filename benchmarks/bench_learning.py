@@ -1,0 +1,110 @@
+"""DDPG learning targets on the paper map: frames and wall time to the target, over seeds.
+
+    python benchmarks/bench_learning.py [--seeds 0 1 2] [--max-frames 200000] [overrides ...]
+
+The target (budget.solved_*): greedy success in >= 95% of 20 jittered episodes, mean path within
+10% of the exact shortest obstacle-free path, at most 3 turns. Each seed trains with the default
+config plus ``budget.eval_every`` greedy checks and stops when solved (or at --max-frames), then
+runs the final evaluation (training map and 20 held-out random maps). Prints a table and writes
+outputs/benchmarks/learning.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from usv_rl import compose
+from usv_rl.evaluation import shortest_length_m
+from usv_rl.train import train
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument("--max-frames", type=int, default=200_000)
+    parser.add_argument("--eval-every", type=int, default=5)
+    parser.add_argument("--out", default="outputs/benchmarks/learning.json")
+    parser.add_argument("--tag", default="default")
+    parser.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. algo.replay=uniform")
+    args = parser.parse_args()
+
+    rows = []
+    for seed in args.seeds:
+        run_dir = Path(args.out).parent / "learning" / f"{args.tag}-seed{seed}"
+        cfg = compose(
+            [
+                f"seed={seed}",
+                f"budget.total_frames={args.max_frames}",
+                f"budget.eval_every={args.eval_every}",
+                "budget.stop_when_solved=true",
+                "logger=none",
+                f"run_dir={run_dir}",
+                *args.overrides,
+            ]
+        )
+        torch.manual_seed(seed)
+        start = time.perf_counter()
+        result = train(cfg)
+        wall_s = time.perf_counter() - start
+        counters = result["counters"]
+        train_set = result["eval"][cfg.map.name or cfg.map.source]
+        held_out = result["eval"].get("held_out", {})
+        rows.append(
+            {
+                "seed": seed,
+                "solved": "solved_at_frames" in counters,
+                "solved_at_frames": counters.get("solved_at_frames"),
+                "solved_at_s": counters.get("solved_at_s"),
+                "frames": counters["frames"],
+                "wall_s": round(wall_s, 1),
+                "success_rate": train_set["success_rate"],
+                "path_length_m": train_set["path_length_m"],
+                "turns": train_set["turns"],
+                "held_out_success_rate": held_out.get("success_rate"),
+                "shortest_path_m": shortest_length_m(cfg),
+            }
+        )
+        print(json.dumps(rows[-1]))
+
+    print(f"\nDDPG on the paper map ({args.tag}; overrides: {' '.join(args.overrides) or 'none'})")
+    header = (
+        f"{'seed':>4} {'solved':>6} {'frames@solve':>12} {'s@solve':>8} {'success':>7} "
+        f"{'path m':>8} {'shortest m':>10} {'turns':>5} {'held-out':>8}"
+    )
+    print(header)
+    for r in rows:
+        path = f"{r['path_length_m']:.0f}" if r["path_length_m"] is not None else "-"
+        print(
+            f"{r['seed']:>4} {str(r['solved']):>6} {r['solved_at_frames'] or '-':>12} "
+            f"{r['solved_at_s'] or '-':>8} {r['success_rate']:>7.2f} {path:>8} "
+            f"{r['shortest_path_m']:>10.0f} {r['turns'] or 0:>5.1f} "
+            f"{r['held_out_success_rate'] or 0:>8.2f}"
+        )
+    solved = [r for r in rows if r["solved"]]
+    summary = {
+        "seeds_solved": len(solved),
+        "seeds": len(rows),
+        "median_frames_to_solve": float(np.median([r["solved_at_frames"] for r in solved]))
+        if solved
+        else None,
+        "median_seconds_to_solve": float(np.median([r["solved_at_s"] for r in solved]))
+        if solved
+        else None,
+    }
+    print(json.dumps(summary))
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(
+        json.dumps({"tag": args.tag, "overrides": args.overrides, "rows": rows, **summary}, indent=2)
+    )
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main()
