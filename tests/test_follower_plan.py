@@ -1,0 +1,203 @@
+"""LOS follower and ``usv-plan``: plans sailed in the env and scored by the shared metric code."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from usv_rl import compose, make_env
+from usv_rl.errors import UsvConfigError
+from usv_rl.evaluation import EVAL_KEYS, run_episodes
+from usv_rl.maps import Map
+from usv_rl.plan import cli, plan_and_sail, planning_maps
+from usv_rl.planners import FollowerConfig, LOSFollower, follower_config
+
+REPO = Path(__file__).resolve().parent.parent
+# Hand-made L: 130 cells east, then 130 cells north (length 260 cells = 1300 m).
+L_PATH = np.array([[20.0, 20.0], [150.0, 20.0], [150.0, 150.0]])
+L_LENGTH_M = 260 * 5.0
+# Room with its door closed: the goal at (50, 24) is walled in on all four sides.
+WALLED_IN = {
+    "name": "walled",
+    "size": [64, 48],
+    "cell_size_m": 5.0,
+    "start": [5.0, 5.0],
+    "goal": [50.0, 24.0],
+    "obstacles": [[44, 18, 56, 20], [44, 28, 56, 30], [44, 18, 46, 30], [54, 18, 56, 30]],
+}
+
+
+def open_map(start, goal, heading_deg=0.0) -> Map:
+    return Map(
+        size=(200, 200),
+        cell_size_m=5.0,
+        start=tuple(start),
+        goal=tuple(goal),
+        obstacles=(),
+        start_heading_deg=heading_deg,
+        name="open",
+    )
+
+
+def sail(paths, maps, overrides=()):
+    cfg = compose(list(overrides))
+    env = make_env(cfg, batch_size=len(maps), maps=maps)
+    discrete = (-1.0, -0.5, 0.0, 0.5, 1.0) if cfg.env.action_space == "discrete5" else None
+    follower = LOSFollower(paths, follower_config(cfg.env), discrete_steer=discrete)
+    return run_episodes(env, follower), follower, env
+
+
+def run_plan(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    return subprocess.run(
+        [sys.executable, "-m", "usv_rl.plan", *args],
+        cwd=cwd,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+
+
+def test_follower_sails_l_path_on_open_map():
+    m = open_map(L_PATH[0], L_PATH[-1])
+    result, _, _ = sail([L_PATH], [m])
+    assert bool(result["success"][0])
+    assert int(result["collisions"][0]) == 0
+    # Within 10% of the L's length (the goal radius of 5 cells and the cut corner shorten it).
+    assert abs(result["path_length_m"][0] - L_LENGTH_M) <= 0.1 * L_LENGTH_M
+    assert int(result["turns"][0]) <= 2  # one 90-degree corner
+    # The boat stays on the L except at the corner, where it cannot leave it by more than the
+    # radius of its tightest turn (30 degrees per 5-cell step).
+    track = result["trajectories"][0]
+    east = np.hypot(np.clip(track[:, 0], 20, 150) - track[:, 0], track[:, 1] - 20)
+    north = np.hypot(track[:, 0] - 150, np.clip(track[:, 1], 20, 150) - track[:, 1])
+    off_path = np.minimum(east, north)
+    assert off_path.max() < 5.0 / (2 * math.sin(math.radians(15.0)))
+    assert np.median(off_path) < 0.5
+
+
+def test_follower_batches_paths_of_different_lengths_and_restarts():
+    paths = [
+        L_PATH,
+        np.array([[20.0, 100.0], [180.0, 100.0]]),  # straight east
+        np.array([[180.0, 180.0], [100.0, 180.0], [100.0, 100.0], [30.0, 30.0]]),
+    ]
+    headings = (0.0, 0.0, 180.0)
+    maps = [open_map(p[0], p[-1], heading_deg=h) for p, h in zip(paths, headings, strict=True)]
+    first, follower, env = sail(paths, maps)
+    assert first["success"].all() and (first["collisions"] == 0).all()
+    assert follower.waypoints.shape == (3, 4, 2)
+    # The straight run: 160 cells minus the 5-cell goal radius, in 5-cell steps, no turns.
+    assert first["steps"][1] == math.ceil((160 - 5) / 5)
+    assert first["turns"][1] == 0
+    # A second episode starts from the first segment again (is_init resets the progress).
+    again = run_episodes(env, follower)
+    np.testing.assert_array_equal(again["steps"], first["steps"])
+    np.testing.assert_allclose(again["path_length_m"], first["path_length_m"])
+
+
+def test_follower_discrete_actions():
+    m = open_map(L_PATH[0], L_PATH[-1])
+    result, follower, _ = sail([L_PATH], [m], ["env=discrete5"])
+    assert bool(result["success"][0]) and int(result["collisions"][0]) == 0
+    td = follower(make_env(compose(["env=discrete5"]), maps=[m]).reset())
+    assert td["action"].dtype == torch.int64 and td["action"].shape == (1,)
+
+
+def test_follower_config_follows_env_and_validates():
+    cfg = compose(["env=fossen3dof", "env.fossen.max_turn_deg=20"])
+    assert follower_config(cfg.env).max_turn_deg == 20.0
+    assert follower_config(compose().env, lookahead_cells=7.0).lookahead_cells == 7.0
+    with pytest.raises(UsvConfigError, match="lookahead_cells"):
+        LOSFollower([L_PATH], FollowerConfig(lookahead_cells=0.0))
+    with pytest.raises(UsvConfigError, match=r"paths\[0\]"):
+        LOSFollower([np.zeros((0, 2))])
+
+
+def test_astar_plan_on_paper_sails_without_collisions():
+    record, per_boat, paths = plan_and_sail(compose(["map=paper"]), "astar")
+    assert record["success_rate"] == 1.0
+    assert record["collisions"] == 0.0
+    planned = record["planned_length_m"]
+    assert abs(record["path_length_m"] - planned) <= 0.1 * planned
+    # The exact visibility-graph length is a lower bound of the 8-connected grid path.
+    assert record["shortest_path_length_m"] <= planned
+    assert record["planning_time_ms"] > 0
+    np.testing.assert_allclose(paths[0][0], [20.0, 20.0])
+    np.testing.assert_allclose(paths[0][-1], [300.0, 300.0])
+    assert per_boat["trajectories"][0].shape[1] == 2
+
+
+def test_plan_on_random_maps_one_boat_each():
+    cfg = compose(["map=random"])
+    maps = planning_maps(cfg, episodes=3)
+    record, per_boat, paths = plan_and_sail(cfg, "theta_star", maps=maps)
+    assert record["episodes"] == 3 and len(paths) == 3
+    assert len(record["planning_time_ms_per_map"]) == 3
+    assert record["planning_time_ms"] == float(np.median(record["planning_time_ms_per_map"]))
+    starts = np.array([t[0] for t in per_boat["trajectories"]])
+    np.testing.assert_allclose(starts, [m.start for m in maps], atol=1e-4)
+
+
+def test_planner_unreachable_at_larger_clearance():
+    # A 4-cell door: open at clearance 1, shut at clearance 3 (the planner's error path).
+    door = Map(
+        size=(100, 60),
+        cell_size_m=5.0,
+        start=(10.0, 30.0),
+        goal=(90.0, 30.0),
+        obstacles=((45.0, 0.0, 55.0, 28.0), (45.0, 32.0, 55.0, 60.0)),
+    )
+    cfg = compose()
+    plan_and_sail(cfg, "astar", clearance=1.0, maps=[door])
+    with pytest.raises(UsvConfigError, match="unreachable"):
+        plan_and_sail(cfg, "astar", clearance=3.0, maps=[door])
+    with pytest.raises(UsvConfigError, match="planner: 'dijkstra'"):
+        plan_and_sail(cfg, "dijkstra", maps=[door])
+
+
+def test_cli_writes_eval_keys_and_picture(tmp_path):
+    done = run_plan("map=paper", f"out={tmp_path}/p.json", cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    record = json.loads((tmp_path / "p.json").read_text())
+    for key in (*EVAL_KEYS, "planning_time_ms", "planned_length_m", "shortest_path_length_m"):
+        assert key in record
+    assert record["algorithm"] == "astar" and record["map"] == "paper"
+    assert (tmp_path / "p.png").stat().st_size > 0
+
+
+def test_cli_unreachable_goal_is_one_line(tmp_path):
+    # Map loading checks reachability, so the walled-in goal fails before any planner runs.
+    (tmp_path / "walled.json").write_text(json.dumps(WALLED_IN))
+    done = run_plan("map=file", "map.path=walled.json", cwd=tmp_path)
+    assert done.returncode == 2
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1, done.stderr
+    assert lines[0].startswith("error: map.goal: [50, 24] is unreachable from start [5, 5]")
+    assert not (tmp_path / "outputs").exists()
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["planner=dijkstra"], "planner: 'dijkstra' is not one of astar, theta_star"),
+        (["clearance=wide"], "clearance: 'wide' is not a number"),
+        (["episodes=3", "map=paper"], "episodes: 3 needs map=random"),
+        (["nosuch=1"], "overrides: Could not override 'nosuch'"),
+    ],
+)
+def test_cli_bad_arguments_exit_2(capsys, args, message):
+    with pytest.raises(SystemExit) as exit_info:
+        cli(args)
+    assert exit_info.value.code == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0]

@@ -1,0 +1,178 @@
+"""Line-of-sight waypoint follower: sails planned paths in the env, one path per boat.
+
+LOS guidance (Fossen, *Handbook of Marine Craft Hydrodynamics*, ch. 12): project the boat on its
+current path segment, go ``lookahead_cells`` further along the path from that projection, and
+steer toward that point. The look-ahead point continues onto the next segments when it passes the
+current segment's end, so the boat starts each turn about one look-ahead before the waypoint; on a
+grid path that bends in open water just before running along a wall, clamping the point at the
+segment end instead makes the boat overshoot the bend into the wall. The boat moves on to the next
+segment when it is within ``acceptance_cells`` of the segment's end or has passed it (projection
+beyond the end). All boats are handled with tensor ops; the only Python loop walks over waypoints
+when several short segments are passed in one step.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+
+from usv_rl.dynamics import wrap_angle
+from usv_rl.errors import UsvConfigError
+
+
+@dataclass
+class FollowerConfig:
+    """LOS guidance settings; ``max_turn_deg`` is the env's steering authority per step."""
+
+    max_turn_deg: float = 30.0
+    # One kinematic step (5 cells): shorter look-aheads zig-zag, longer ones cut the corners of
+    # grid paths that run 1-2 cells from obstacles (tuned on A* plans of 64 maps).
+    lookahead_cells: float = 5.0
+    acceptance_cells: float = 2.0
+
+    def validate(self, where: str = "follower") -> None:
+        """Raise UsvConfigError for out-of-range fields."""
+        for name in ("max_turn_deg", "lookahead_cells"):
+            value = getattr(self, name)
+            if not value > 0:
+                raise UsvConfigError(f"{where}.{name}: {value!r} must be > 0")
+        if not self.acceptance_cells >= 0:
+            raise UsvConfigError(
+                f"{where}.acceptance_cells: {self.acceptance_cells!r} must be >= 0"
+            )
+
+
+def follower_config(env_cfg: Any, **changes: float) -> FollowerConfig:
+    """A FollowerConfig whose ``max_turn_deg`` is the one the env's motion model uses."""
+    model = env_cfg.fossen if env_cfg.dynamics == "fossen3dof" else env_cfg.kinematic
+    fields = {"max_turn_deg": float(model.max_turn_deg), **changes}
+    return FollowerConfig(**fields)
+
+
+def pad_paths(paths: Sequence[np.ndarray]) -> tuple[torch.Tensor, torch.Tensor]:
+    """Waypoints [N, K, 2] float32 (each path padded with its last point) and lengths [N]."""
+    if not paths:
+        raise UsvConfigError("follower.paths: need at least one path")
+    arrays = [np.asarray(p, dtype=np.float32).reshape(-1, 2) for p in paths]
+    for i, array in enumerate(arrays):
+        if len(array) == 0:
+            raise UsvConfigError(f"follower.paths[{i}]: empty path")
+    k = max(len(a) for a in arrays)
+    padded = np.stack([np.concatenate([a, np.repeat(a[-1:], k - len(a), axis=0)]) for a in arrays])
+    lengths = torch.tensor([len(a) for a in arrays], dtype=torch.int64)
+    return torch.from_numpy(padded), lengths
+
+
+class LOSFollower(TensorDictModuleBase):
+    """Policy writing ``action`` = (steer, speed = 1) from ``position`` and ``heading``.
+
+    Args:
+        paths: one waypoint path [K_i, 2] (cells, start .. goal) per boat.
+        config: guidance settings.
+        discrete_steer: for a discrete action space, its steering fractions; the action is then
+            the index of the one nearest the wanted steer.
+    """
+
+    def __init__(
+        self,
+        paths: Sequence[np.ndarray],
+        config: FollowerConfig | None = None,
+        discrete_steer: Sequence[float] | None = None,
+    ) -> None:
+        super().__init__()
+        self.config = config or FollowerConfig()
+        self.config.validate()
+        waypoints, lengths = pad_paths(paths)
+        self.in_keys = ["position", "heading"]
+        self.out_keys = ["action"]
+        self.register_buffer("waypoints", waypoints)  # [N, K, 2]
+        self.register_buffer("last_segment", (lengths - 2).clamp(min=0))  # [N]
+        self.register_buffer("segment", torch.zeros_like(lengths))  # [N] current segment
+        steps = (waypoints[:, 1:] - waypoints[:, :-1]).norm(dim=-1)
+        arc = torch.cat([torch.zeros(len(waypoints), 1), steps.cumsum(dim=1)], dim=1)
+        self.register_buffer("arc_length", arc)  # [N, K] path length up to each waypoint
+        steer_set = None if discrete_steer is None else torch.tensor(discrete_steer)
+        self.register_buffer("discrete_steer", steer_set)
+        self.max_turn_rad = math.radians(self.config.max_turn_deg)
+
+    @property
+    def n_boats(self) -> int:
+        """Number of paths (boats)."""
+        return self.waypoints.shape[0]
+
+    def reset(self, mask: torch.Tensor | None = None) -> None:
+        """Send the boats in ``mask`` (all when None) back to their first segment."""
+        if mask is None:
+            self.segment.zero_()
+        else:
+            self.segment.masked_fill_(mask.reshape(-1).to(self.segment.device), 0)
+
+    def _segment_ends(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """Start and end points [N, 2] of every boat's current segment."""
+        rows = torch.arange(self.n_boats, device=self.segment.device)
+        end = (self.segment + 1).clamp(max=self.waypoints.shape[1] - 1)
+        return self.waypoints[rows, self.segment], self.waypoints[rows, end]
+
+    @staticmethod
+    def _project(
+        position: torch.Tensor, a: torch.Tensor, b: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Segment length [N] and the position's projection as a fraction of it [N] (1: a point)."""
+        delta = b - a
+        length = delta.norm(dim=-1)
+        safe = length.clamp(min=1e-9)
+        along = ((position - a) * delta).sum(-1) / safe
+        fraction = torch.where(length > 0, along / safe, torch.ones_like(along))
+        return length, fraction
+
+    def _advance(self, position: torch.Tensor) -> None:
+        """Move boats past every segment whose end they are near or beyond."""
+        for _ in range(self.waypoints.shape[1]):
+            a, b = self._segment_ends()
+            _, fraction = self._project(position, a, b)
+            near = (b - position).norm(dim=-1) <= self.config.acceptance_cells
+            move = (near | (fraction >= 1.0)) & (self.segment < self.last_segment)
+            if not bool(move.any()):
+                return
+            self.segment += move.long()
+
+    def lookahead_point(self, position: torch.Tensor) -> torch.Tensor:
+        """LOS target [N, 2]: ``lookahead_cells`` along the path from the boat's projection."""
+        a, b = self._segment_ends()
+        length, fraction = self._project(position, a, b)
+        rows = torch.arange(self.n_boats, device=position.device)
+        arc = self.arc_length
+        wanted = arc[rows, self.segment] + fraction.clamp(0.0, 1.0) * length
+        wanted = torch.minimum(wanted + self.config.lookahead_cells, arc[:, -1])
+        last = arc.shape[1] - 1
+        end = torch.searchsorted(arc, wanted[:, None], right=True).squeeze(1).clamp(1, max(last, 1))
+        start = end - 1
+        end = end.clamp(max=last)
+        span = (arc[rows, end] - arc[rows, start]).clamp(min=1e-9)
+        weight = ((wanted - arc[rows, start]) / span).clamp(0.0, 1.0)[:, None]
+        p0, p1 = self.waypoints[rows, start], self.waypoints[rows, end]
+        return p0 + (p1 - p0) * weight
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        """Write the LOS action for every boat into ``tensordict``."""
+        position = tensordict["position"].to(self.waypoints)
+        heading = tensordict["heading"].to(self.waypoints).reshape(-1)
+        if "is_init" in tensordict.keys():  # noqa: SIM118
+            self.reset(tensordict["is_init"])
+        self._advance(position)
+        to_target = self.lookahead_point(position) - position
+        bearing = torch.atan2(to_target[:, 1], to_target[:, 0])
+        steer = (wrap_angle(bearing - heading) / self.max_turn_rad).clamp(-1.0, 1.0)
+        if self.discrete_steer is None:
+            action = torch.stack([steer, torch.ones_like(steer)], dim=-1)
+        else:
+            action = (steer[:, None] - self.discrete_steer[None, :]).abs().argmin(dim=-1)
+        tensordict.set("action", action.to(tensordict.device or action.device))
+        return tensordict
