@@ -19,6 +19,7 @@ from usv_rl.budget import BudgetConfig
 from usv_rl.env import EnvConfig
 from usv_rl.maps import MapConfig
 from usv_rl.rewards import RewardConfig
+from usv_rl.table4 import Table4Config
 from usv_rl.tracking import LoggerConfig
 
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
@@ -38,6 +39,7 @@ class Config:
     device: str = "cpu"
     resume: str | None = None  # checkpoint file, run folder or MLflow run id to continue
     run_dir: str | None = None  # output folder outside Hydra (None: Hydra's run dir)
+    table4: Table4Config | None = None  # usv-table4 only (conf/experiment/table4.yaml)
 
 
 def register_configs() -> None:

@@ -1,0 +1,307 @@
+"""usv-table4: the CI statistic by hand, aggregation of hand-made runs, one real quick run
+(files, JSON structure, figures, from_sweep round trip), sweeps and MLflow, and bad inputs."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from usv_rl.evaluation import EVAL_KEYS
+from usv_rl.table4 import (
+    PAPER_TABLE4,
+    aggregate,
+    make_run,
+    mean_ci95,
+    table4_from_sweep,
+    table_markdown,
+    write_figures,
+    write_tables,
+)
+
+REPO = Path(__file__).resolve().parent.parent
+NUMERIC_KEYS = [key for key in EVAL_KEYS if key not in ("algorithm", "map")]
+# Student-t quantiles t(0.975, df) from a printed table (df = 1, 2).
+T_975 = {1: 12.706204736174707, 2: 4.302652729749464}
+FIGURES = ("figure4_paths.png", "figure5_rewards.png", "figure6_cumulative_steps.png")
+EXAMPLE_MAP = json.loads((REPO / "tests" / "data" / "map_example.json").read_text())
+
+
+def cli_env(tmp: Path) -> dict[str, str]:
+    env = dict(os.environ)
+    env.pop("USV_RL_PARENT_RUN_ID", None)
+    env["PYTHONPATH"] = str(REPO)
+    env["MLFLOW_DISABLE_TELEMETRY"] = "true"
+    env["HOME"] = str(tmp)
+    env["MPLBACKEND"] = "Agg"
+    return env
+
+
+def table4_args(*args: str) -> list[str]:
+    return [sys.executable, "-m", "usv_rl.table4", *args]
+
+
+def table4_cli(tmp: Path, *args: str, timeout: int = 300) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        table4_args(*args),
+        cwd=tmp,
+        env=cli_env(tmp),
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+
+
+# ----------------------------------------------------------------------------------------------
+# The statistic
+# ----------------------------------------------------------------------------------------------
+
+
+def test_ci95_of_three_seeds_by_hand():
+    stat = mean_ci95([1.0, 2.0, 3.0])
+    # mean 2, sample std 1: half-width t(0.975, 2) * 1 / sqrt(3) = 2.4841...
+    assert stat["mean"] == pytest.approx(2.0)
+    assert stat["ci95"] == pytest.approx(T_975[2] / math.sqrt(3))
+    assert stat["ci95"] == pytest.approx(2.48414, abs=1e-5)
+    assert stat["n"] == 3
+
+
+def test_ci95_two_values_one_value_none():
+    two = mean_ci95([2.0, 4.0])  # std sqrt(2): t(0.975, 1) * sqrt(2) / sqrt(2)
+    assert two == {"mean": pytest.approx(3.0), "ci95": pytest.approx(T_975[1]), "n": 2}
+    assert mean_ci95([None, 5.0, float("nan")]) == {"mean": 5.0, "ci95": None, "n": 1}
+    assert mean_ci95([]) == {"mean": None, "ci95": None, "n": 0}
+
+
+# ----------------------------------------------------------------------------------------------
+# Aggregation of hand-made runs (no training)
+# ----------------------------------------------------------------------------------------------
+
+
+def record(algorithm: str, success: float, reward: float, steps: float, length, turns) -> dict:
+    return {
+        "algorithm": algorithm,
+        "map": "example",
+        "episodes": 2,
+        "success_rate": success,
+        "avg_reward": reward,
+        "avg_steps": steps,
+        "path_length_m": length,
+        "turns": turns,
+        "collisions": 0.0,
+    }
+
+
+@pytest.fixture
+def hand_runs() -> list[dict]:
+    path = [[4.5, 4.5], [30.0, 35.0], [58.0, 40.0]]
+    runs = []
+    for seed, (success, length, turns) in enumerate([(1.0, 300.0, 2.0), (0.5, 330.0, 4.0)]):
+        records = {
+            "example": record("ddpg", success, 10.0 + seed, 50.0, length, turns),
+            "held_out": record("ddpg", 0.0, -5.0, 100.0, None, None),
+        }
+        history = {"episode_reward": [1.0, 2.0 + seed, 3.0], "step_count": [10, 20, 30]}
+        runs.append(make_run("ddpg", seed, records, history=history, paths={"example": path}))
+    for seed, success in enumerate([0.0, 0.5, 1.0]):
+        records = {"example": record("a2c", success, 1.0, 80.0, None if not success else 400.0, 9)}
+        history = {"episode_reward": [-1.0, 0.0], "step_count": [40, 40]}
+        runs.append(make_run("a2c", seed, records, history=history))
+    astar = record("astar", 1.0, 5.0, 60.0, 290.0, 6.0)
+    runs.append(make_run("astar", 0, {"example": {**astar, "planning_time_ms": 3.0}}))
+    for run in runs:
+        run["maps"] = {"example": EXAMPLE_MAP, "held_out": EXAMPLE_MAP}
+        run["lower_bound_m"] = {"example": 280.0}
+    return runs
+
+
+def test_aggregate_hand_made_runs(hand_runs, tmp_path):
+    table = aggregate(hand_runs)
+    ddpg, a2c, astar = table["ddpg"], table["a2c"], table["astar"]
+    assert ddpg["success_rate"]["mean"] == pytest.approx(0.75)
+    assert ddpg["success_rate"]["ci95"] == pytest.approx(T_975[1] * math.sqrt(0.125) / math.sqrt(2))
+    assert ddpg["path_length_m"]["mean"] == pytest.approx(315.0)
+    assert ddpg["seeds"] == [0, 1] and ddpg["runs"] == 2
+    # training columns: mean episode reward per seed (2.0, 2.333), mean episode length 20
+    assert ddpg["train_avg_reward"]["mean"] == pytest.approx((2.0 + 7.0 / 3.0) / 2.0)
+    assert ddpg["train_avg_steps"] == {"mean": pytest.approx(20.0), "ci95": 0.0, "n": 2}
+    # a seed that never reached the goal has no path length: n counts the two that did
+    assert a2c["path_length_m"] == {"mean": 400.0, "ci95": 0.0, "n": 2}
+    assert a2c["success_rate"]["ci95"] == pytest.approx(T_975[2] * 0.5 / math.sqrt(3))
+    assert astar["success_rate"] == {"mean": 1.0, "ci95": None, "n": 1}
+    assert astar["planning_time_ms"]["mean"] == 3.0
+    assert astar["train_avg_reward"] == {"mean": None, "ci95": None, "n": 0}
+    for method in ("ddpg", "a2c", "astar"):
+        assert set(NUMERIC_KEYS) <= set(table[method])
+    assert table["lower_bound"] == {"map": "example", "shortest_path_length_m": 280.0}
+    assert table["paper"] == PAPER_TABLE4
+    held = table["generalisation"]
+    assert list(held) == ["ddpg", "lower_bound"]
+    assert held["ddpg"]["avg_steps"]["mean"] == 100.0
+    assert "train_avg_reward" not in held["ddpg"]
+
+    written = write_tables(table, tmp_path)
+    assert [p.name for p in written] == ["table4.md", "table4.csv", "table4.json"]
+    assert json.loads((tmp_path / "table4.json").read_text()) == json.loads(json.dumps(table))
+    md = (tmp_path / "table4.md").read_text()
+    assert md == table_markdown(table)
+    assert "| DDPG | 2 | 2.17 ± " in md
+    assert "| DDPG, paper |  | 170.65 | 366.42 |" in md
+    assert "| A* | 1 | n/a | n/a | 1.00 | 5.00 | 60.00 | 290.00 | 6.00 | 0.00 |" in md
+    assert "| A-star, paper |  |  |  |  | 105.63 | 537.51 | 2607.93 | 6 |  |" in md
+    assert "| shortest path (lower bound) |  |  |  |  |  |  | 280.00 |" in md
+    assert "## Generalisation" in md
+    rows = list(csv.DictReader((tmp_path / "table4.csv").open()))
+    ours = {(r["section"], r["method"]): r for r in rows if r["source"] == "ours"}
+    assert float(ours[("train_map", "ddpg")]["path_length_m_mean"]) == pytest.approx(315.0)
+    assert ours[("train_map", "astar")]["success_rate_ci95"] == ""
+    assert float(ours[("held_out", "ddpg")]["avg_reward_mean"]) == -5.0
+    paper = {r["method"]: r for r in rows if r["source"] == "paper"}
+    assert float(paper["a2c"]["turns_mean"]) == 19
+
+    figures = write_figures(hand_runs, tmp_path, smooth=2)
+    names = [p.name for p in figures]
+    assert names == [FIGURES[0], "figure4_paths_held_out.png", *FIGURES[1:]]
+    assert all(p.stat().st_size > 0 for p in figures)
+
+
+# ----------------------------------------------------------------------------------------------
+# One real quick run
+# ----------------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def quick_run(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("table4")
+    out = tmp / "out"
+    result = table4_cli(tmp, "preset=quick", f"out_dir={out}", "logger=none", timeout=900)
+    assert result.returncode == 0, result.stderr[-4000:]
+    return tmp, out, result
+
+
+def test_quick_run_writes_table_and_figures(quick_run):
+    _, out, result = quick_run
+    for name in ("table4.md", "table4.csv", "table4.json", *FIGURES):
+        assert (out / name).is_file(), name
+    table = json.loads((out / "table4.json").read_text())
+    for method in ("ddpg", "a2c", "astar"):
+        entry = table[method]
+        assert entry["algorithm"] == method and entry["map"] == "paper"
+        for key in NUMERIC_KEYS:
+            assert set(entry[key]) >= {"mean", "ci95"}, (method, key)
+        assert 0.0 <= entry["success_rate"]["mean"] <= 1.0
+    for learner in ("ddpg", "a2c"):
+        assert table[learner]["seeds"] == [0, 1]
+        assert table[learner]["train_avg_steps"]["n"] == 2
+        assert (out / learner / "seed1" / "table4_run.json").is_file()
+        assert (out / learner / "seed1" / "eval.json").is_file()
+    assert table["astar"]["runs"] == 1 and table["astar"]["success_rate"]["ci95"] is None
+    # the exact shortest path is no shorter than the straight line from start to goal
+    straight_m = math.hypot(300 - 20, 300 - 20) * 5.0
+    assert table["lower_bound"]["shortest_path_length_m"] >= straight_m
+    assert table["paper"]["ddpg"]["path_length_m"] == 2315.76
+    assert set(table["generalisation"]) == {"ddpg", "a2c", "astar", "lower_bound"}
+    assert "| DDPG, paper |" in (out / "table4.md").read_text()
+    assert "Traceback" not in result.stderr
+
+
+def test_from_sweep_reproduces_the_table(quick_run):
+    tmp, out, _ = quick_run
+    again = tmp / "again"
+    table4_from_sweep(str(out), ["logger=none"], again)  # in-process: the CLI ran above
+    for name in ("table4.json", "table4.md", "table4.csv"):
+        assert (again / name).read_text() == (out / name).read_text(), name
+    for name in FIGURES:
+        assert (again / name).is_file()
+
+
+# ----------------------------------------------------------------------------------------------
+# Sweeps: Hydra multirun folders and an MLflow experiment (the shared sweep fixture)
+# ----------------------------------------------------------------------------------------------
+
+
+def test_from_sweep_multirun_folder_and_mlflow(sweep_store, tmp_path):
+    sweep = sweep_store.sweeps["basic"]
+    from_dir = tmp_path / "from_dir"
+    table4_from_sweep(str(sweep.sweep_dir), ["logger=none"], from_dir)
+    table = json.loads((from_dir / "table4.json").read_text())
+    assert table[sweep.algorithm]["seeds"] == [0, 1]
+    assert table[sweep.algorithm]["train_avg_reward"]["n"] == 2
+    from_mlflow = tmp_path / "from_mlflow"
+    store = f"logger.store_dir={sweep_store.root / 'store'}"
+    table4_from_sweep(sweep_store.experiment, [store, "logger=none"], from_mlflow)
+    table = json.loads((from_mlflow / "table4.json").read_text())
+    for sweep in sweep_store.sweeps.values():
+        assert table[sweep.algorithm]["runs"] == len(sweep_store.seeds)
+        assert table[sweep.algorithm]["success_rate"]["mean"] is not None
+    assert (from_mlflow / FIGURES[1]).is_file()
+
+
+# ----------------------------------------------------------------------------------------------
+# Bad input: one line, exit status 2, no traceback
+# ----------------------------------------------------------------------------------------------
+
+
+WALLED = {
+    "name": "walled",
+    "size": [64, 48],
+    "cell_size_m": 5.0,
+    "start": [5.0, 5.0],
+    "goal": [50.0, 30.0],
+    "obstacles": [[44, 24, 56, 26], [44, 34, 56, 36], [44, 24, 46, 36], [54, 24, 56, 36]],
+}
+
+
+def bad_input_cases(tmp: Path) -> dict[str, tuple[list[str], str]]:
+    """Arguments and the expected part of the one error line, per bad input."""
+    map_path = tmp / "walled.json"
+    map_path.write_text(json.dumps(WALLED))
+    empty = tmp / "empty"
+    empty.mkdir(exist_ok=True)
+    out = tmp / "out"
+    return {
+        "unknown algorithm": (
+            ["preset=quick", "methods=[ddpg,sac]", f"out_dir={out}"],
+            "table4.methods[1]: 'sac' is not one of ddpg, a2c, astar",
+        ),
+        "unreachable goal": (
+            ["preset=quick", "map=file", f"map.path={map_path}", f"out_dir={out}"],
+            "map.goal: [50, 30] is unreachable",
+        ),
+        "empty sweep folder": ([f"from_sweep={empty}"], "from_sweep: no runs in"),
+        "no such experiment": (
+            ["from_sweep=no-such-experiment", f"logger.store_dir={tmp / 'store'}"],
+            "'no-such-experiment' is neither a folder nor an MLflow experiment",
+        ),
+    }
+
+
+@pytest.mark.parametrize(
+    "case", ["unknown algorithm", "unreachable goal", "empty sweep folder", "no such experiment"]
+)
+def test_bad_input_exits_2_with_one_line(case, tmp_path, capsys):
+    from usv_rl.table4 import cli
+
+    args, expected = bad_input_cases(tmp_path)[case]
+    with pytest.raises(SystemExit) as exit_info:
+        cli([*args, "logger=none"])
+    assert exit_info.value.code == 2
+    lines = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error: "), lines
+    assert expected in lines[0]
+    assert not (tmp_path / "out" / "ddpg").exists()  # failed before any training
+    assert not (tmp_path / "store").exists()  # no MLflow store created by looking
+
+
+def test_bad_input_through_the_console_script(tmp_path):
+    args, expected = bad_input_cases(tmp_path)["unreachable goal"]
+    result = table4_cli(tmp_path, *args, "logger=none")
+    assert result.returncode == 2, result.stderr[-2000:]
+    lines = [line for line in result.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error: ") and expected in lines[0], lines
