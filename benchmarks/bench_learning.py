@@ -100,9 +100,8 @@ def main() -> None:
     print(json.dumps(summary))
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(
-        json.dumps({"tag": args.tag, "overrides": args.overrides, "rows": rows, **summary}, indent=2)
-    )
+    record = {"tag": args.tag, "overrides": args.overrides, "rows": rows, **summary}
+    out.write_text(json.dumps(record, indent=2))
     print(f"wrote {out}")
 
 
