@@ -77,10 +77,13 @@ def main() -> None:
     parser.add_argument("--time-limit-s", type=float, default=900.0)
     parser.add_argument("--eval-every", type=int, default=5000)
     parser.add_argument("--out", default="outputs/benchmarks/sb3.json")
+    parser.add_argument(
+        "overrides", nargs="*", help="Hydra overrides, e.g. budget.solved_max_turns=1000"
+    )
     args = parser.parse_args()
     torch.set_num_threads(1)
 
-    cfg = compose([f"seed={args.seed}", "logger=none"])
+    cfg = compose([f"seed={args.seed}", "logger=none", *args.overrides])
     env = gymnasium.make("usv_rl/USV-v0", cfg=cfg)
     noise = OrnsteinUhlenbeckActionNoise(
         mean=np.zeros(2), sigma=cfg.algo.ou_sigma * np.ones(2), theta=cfg.algo.ou_theta
