@@ -2,7 +2,8 @@
 
 Usage: PYTHONPATH=. .venv/bin/python benchmarks/bench_geometry.py [--no-compiled] [--reps 200]
 Prints a table (median and best of `reps` calls, in ms) and writes
-outputs/benchmarks/geometry.json.
+outputs/benchmarks/geometry.json. The compiled path compiles once per batch size. On a shared
+machine the median suffers from other processes; the best call is the uncontended estimate.
 """
 
 from __future__ import annotations
@@ -70,7 +71,7 @@ def main() -> None:
     torch.set_num_threads(THREADS)
 
     rows = []
-    compile_s = None
+    compile_s: dict[int, float] = {}  # first compiled call per batch size (one compile each)
     for n in BATCHES:
         s = scene(n)
         p1 = s["origin"] + s["step"]
@@ -100,8 +101,7 @@ def main() -> None:
         if not args.no_compiled:
             start = time.perf_counter()
             same = torch.allclose(rays(True), rays(False), atol=1e-4)
-            elapsed = time.perf_counter() - start
-            compile_s = elapsed if compile_s is None else compile_s
+            compile_s[n] = time.perf_counter() - start
             if not same:
                 raise SystemExit(f"compiled cast_rays disagrees with eager at batch {n}")
             cases["cast_rays compiled"] = lambda: rays(True)
@@ -125,8 +125,8 @@ def main() -> None:
             f"{r['op']:<24}{r['batch']:>7}{r['median_ms']:>11.3f}{r['best_ms']:>10.3f}"
             f"{r['per_s_median']:>13.3g}"
         )
-    if compile_s is not None:
-        print(f"first compiled call (compile or cache load): {compile_s:.1f} s")
+    for n, seconds in compile_s.items():
+        print(f"first compiled call at batch {n} (compile or cache load): {seconds:.1f} s")
 
     result = {
         "threads": THREADS,
@@ -136,7 +136,7 @@ def main() -> None:
         "target_ms_cast_rays_4096": TARGET_MS,
         "torch": torch.__version__,
         "machine": platform.processor() or platform.machine(),
-        "first_compiled_call_s": compile_s,
+        "first_compiled_call_s": {str(n): seconds for n, seconds in compile_s.items()},
         "rows": rows,
     }
     out = Path(args.out)

@@ -1,25 +1,30 @@
 """Batched geometry: exact ray casting and segment/point tests against axis-aligned rectangles.
 
 Rectangles are `(x_min, y_min, x_max, y_max)` in cells and closed, one padded set per boat:
-`rects [N, K, 4]` with `mask [N, K]` (False marks padding; padding rows must hold finite numbers).
-The map is `[0, W] x [0, H]`. Everything is tensor code without loops over boats, beams or
-rectangles and keeps the dtype of the positions it is given (float32 by default).
+`rects [N, K, 4]` with `mask [N, K]` (False marks padding, whose values are ignored). The map is
+`[0, W] x [0, H]`. Everything is tensor code without loops over boats, beams or rectangles and
+keeps the dtype of the positions it is given (float32 by default).
 
 Ray casting is the slab method, arranged for speed on CPU:
 - beams j and j + n/2 lie on one line, so one slab interval per line gives both beams; each line
   is oriented so that its y component is >= 0, which fixes the order of the y slab bounds;
-- boats are the contiguous axis ([K, lines, N] temporaries) and the work runs in cache-sized
-  blocks of boats; no boolean temporaries (they are slow on CPU): a miss is pushed out of reach
-  by a large multiple of its miss margin instead of a `where`;
+- boats are the contiguous axis ([K, lines, N] temporaries) and the eager kernel runs in
+  cache-sized blocks of boats; there are no boolean temporaries (slow on CPU): a miss is pushed
+  out of reach by a large multiple of its miss margin instead of a `where`;
 - offsets that are exactly zero are moved off zero by `_EDGE_NUDGE`, far below float resolution,
   so a beam exactly along an edge still touches it; reciprocals are capped at `_MAX_INVERSE`, so
   no 0 * inf = NaN and no infinities reach the arithmetic.
+The side-major copy of the rectangles is cached for the last few `(rects, mask)` pairs (by
+identity and in-place version), so an env that passes the same tensors every step transposes
+them once. `cast_rays(..., compiled=True)` runs the same maths through `torch.compile`.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 import warnings
+import weakref
 from collections.abc import Callable, Sequence
 
 import torch
@@ -28,12 +33,12 @@ from usv_rl.errors import UsvConfigError
 
 _EDGE_NUDGE = 1e-20  # added to edge offsets: an exactly-zero offset becomes a signed one
 _MAX_INVERSE = 1e30  # cap on 1 / direction component; _EDGE_NUDGE * _MAX_INVERSE acts as infinity
-_FAR = 1e6  # padding rectangles get an empty y interval [+_FAR, -_FAR] (relative to the boat)
+_FAR = 1e6  # padding: y interval [+_FAR, -_FAR] (empty for rays), miss margin (for segments)
 _MISS_SCALE = 1e30  # a miss margin times this is far beyond any range
-_BLOCK_BOATS = 512  # boats per block in the eager kernel, so its temporaries stay in cache
+_BLOCK_BOATS_PER_THREAD = 512  # eager kernel block size per intra-op thread (fits in L2)
 
 SizeLike = torch.Tensor | Sequence[float]
-Kernel = Callable[[torch.Tensor, torch.Tensor, torch.Tensor], tuple[torch.Tensor, torch.Tensor]]
+Kernel = Callable[..., tuple[torch.Tensor, torch.Tensor]]
 
 
 # --------------------------------------------------------------------------- ray casting
@@ -57,51 +62,62 @@ def cast_rays(
         raise UsvConfigError(f"n_rays: {n_rays!r} must be an integer >= 1")
     if not 0 < max_range < _FAR:
         raise UsvConfigError(f"max_range: {max_range!r} must be > 0 and < {_FAR:g} cells")
-    size = _size_rows(size_cells, origin.shape[0], origin.dtype, origin.device)
-    args = (origin, heading.to(origin.dtype), rects.to(origin.dtype), mask, size, n_rays)
+    dtype = origin.dtype
+    sides, _ = _rects_by_side(rects, mask, dtype)
+    size = _size_rows(size_cells, origin.shape[0], dtype, origin.device)
+    inv_x, inv_y, flip = _line_reciprocals(heading.to(dtype), n_rays)
+    args = (origin, inv_x, inv_y, flip, sides, size, n_rays % 2 == 0, float(max_range))
     if compiled:
-        ranges = _run_compiled(*args, float(max_range))
+        ranges = _run_compiled(*args)
         if ranges is not None:
             return ranges
-    return _cast_rays(*args, float(max_range), _blocked_slab_hits)
+    return _ranges(*args, _blocked_slab_hits)
 
 
-def _cast_rays(
-    origin: torch.Tensor,
-    heading: torch.Tensor,
-    rects: torch.Tensor,
-    mask: torch.Tensor,
-    size: torch.Tensor,
-    n_rays: int,
-    max_range: float,
-    kernel: Kernel,
-) -> torch.Tensor:
-    """`cast_rays` body; `kernel` finds the nearest rectangle hit along and against each line."""
-    n_lines = n_rays // 2 if n_rays % 2 == 0 else n_rays
-    # Line l carries beam l (and beam l + n/2 when n is even). Orient it so that its y component
-    # is >= 0: `flip` is 1 where the line points opposite to beam l, else 0.
-    beam_step = torch.arange(n_lines, dtype=torch.float64, device=origin.device)
-    angle = heading[None, :] + (beam_step * (2 * math.pi / n_rays)).to(origin.dtype)[:, None]
+def _line_reciprocals(
+    heading: torch.Tensor, n_rays: int
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Per line [L, N]: 1 / direction x, 1 / direction y (>= 1) and flip (1.0 or 0.0).
+
+    Line l carries beam l (and beam l + n/2 when n is even). It is oriented so that its y
+    component is >= 0; `flip` is 1 where that points opposite to beam l.
+    """
+    angle = heading[None, :] + _beam_steps(n_rays, heading.dtype, heading.device)[:, None]
     sin = torch.sin(angle)
     sign = torch.copysign(torch.ones_like(sin), sin)
     inv_x = torch.cos(angle).mul_(sign).reciprocal_().clamp_(-_MAX_INVERSE, _MAX_INVERSE)
-    inv_y = sin.mul_(sign).reciprocal_().clamp_max_(_MAX_INVERSE)  # [L, N], >= 1
-    flip = sign.sub_(1).mul_(-0.5)
+    inv_y = sin.mul_(sign).reciprocal_().clamp_max_(_MAX_INVERSE)
+    return inv_x, inv_y, sign.sub_(1).mul_(-0.5)
 
+
+@functools.lru_cache(maxsize=32)
+def _beam_steps(n_rays: int, dtype: torch.dtype, device: torch.device) -> torch.Tensor:
+    """Angle of beam l from the heading, 2 pi l / n_rays, for the lines l (see above)."""
+    n_lines = n_rays // 2 if n_rays % 2 == 0 else n_rays
+    steps = torch.arange(n_lines, dtype=torch.float64) * (2 * math.pi / n_rays)
+    return steps.to(dtype=dtype, device=device)
+
+
+def _ranges(
+    origin: torch.Tensor,
+    inv_x: torch.Tensor,
+    inv_y: torch.Tensor,
+    flip: torch.Tensor,
+    sides: torch.Tensor,
+    size: torch.Tensor,
+    paired: bool,
+    max_range: float,
+    kernel: Kernel,
+) -> torch.Tensor:
+    """Ranges [N, n_rays] from the lines; `kernel` finds rectangle hits along and against them."""
     along, against = _border_exits(origin, size, inv_x, inv_y, max_range)
-    if rects.shape[1] > 0:
-        hit_along, hit_against = kernel(inv_x, inv_y, _rect_offsets(origin, rects, mask))
-        torch.minimum(along, hit_along, out=along)
-        torch.minimum(against, hit_against, out=against)
-
+    if sides.shape[1] > 0:
+        along, against = kernel(inv_x, inv_y, _side_offsets(sides, origin), along, against)
     # Beam l is `along` unless its line was flipped; beam l + n/2 is the other one. Blending
-    # with 0/1 weights is exact for finite ranges; `inside` zeroes boats on or off the border.
-    x, y = origin[:, 0], origin[:, 1]
-    inside = ((x > 0) & (x < size[:, 0]) & (y > 0) & (y < size[:, 1])).to(origin.dtype)
-    keep = (1 - flip).mul_(inside)
-    flip.mul_(inside)
+    # with 0/1 weights is exact for finite ranges.
+    keep = 1 - flip
     beams = [torch.addcmul(along * keep, against, flip)]
-    if n_rays % 2 == 0:
+    if paired:
         beams.append(torch.addcmul(against * keep, along, flip))
     return torch.cat(beams, dim=0).T.contiguous()
 
@@ -113,41 +129,38 @@ def _border_exits(
     inv_y: torch.Tensor,
     max_range: float,
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """Distance along and against each line to the map border, clipped to [0, max_range]."""
+    """Distance along / against each line to the border, in [0, max_range]; 0 if not inside."""
     x, y = origin[:, 0], origin[:, 1]
-    to_left = (-x - _EDGE_NUDGE) * inv_x
-    to_right = (size[:, 0] - x + _EDGE_NUDGE) * inv_x
+    to_left, to_right = -x * inv_x, (size[:, 0] - x) * inv_x
     along = torch.minimum(torch.maximum(to_left, to_right), (size[:, 1] - y) * inv_y)
     against = torch.minimum(torch.minimum(to_left, to_right).neg_(), y * inv_y)
-    return along.clamp_(0, max_range), against.clamp_(0, max_range)
+    inside = torch.minimum(origin, size - origin).amin(dim=1) > 0  # strictly inside the map
+    cap = inside.to(origin.dtype).mul_(max_range)
+    zero = torch.zeros((), dtype=origin.dtype, device=origin.device)
+    return torch.clamp(along, zero, cap), torch.clamp(against, zero, cap)
 
 
-def _rect_offsets(origin: torch.Tensor, rects: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
-    """Rectangle sides minus the origin as [4, K, N]; zeros nudged, padding made unhittable."""
-    n_boats, n_rects = rects.shape[0], rects.shape[1]
-    offsets = torch.empty(4, n_rects, n_boats, dtype=origin.dtype, device=origin.device)
-    origin4 = origin.T.repeat(2, 1)[:, None, :]  # [4, 1, N]: x, y, x, y
-    torch.sub(rects.permute(2, 1, 0), origin4, out=offsets)
-    offsets[:2] -= _EDGE_NUDGE
-    offsets[2:] += _EDGE_NUDGE
-    padding = (~mask.T).to(origin.dtype).mul_(_FAR)  # [K, N]
-    offsets[1] += padding  # y_min -> far above, y_max -> far below: empty for every line
-    offsets[3] -= padding
-    return offsets
+def _side_offsets(sides: torch.Tensor, origin: torch.Tensor) -> torch.Tensor:
+    """Rectangle sides minus the origin, [4, K, N], with exact zeros nudged outwards."""
+    nudge = torch.tensor([-_EDGE_NUDGE, -_EDGE_NUDGE, _EDGE_NUDGE, _EDGE_NUDGE], dtype=sides.dtype)
+    offsets = sides - origin.T.repeat(2, 1)[:, None, :]  # origin as x, y, x, y
+    return offsets.add_(nudge.to(sides.device)[:, None, None])
 
 
 def _blocked_slab_hits(
-    inv_x: torch.Tensor, inv_y: torch.Tensor, offsets: torch.Tensor
+    inv_x: torch.Tensor,
+    inv_y: torch.Tensor,
+    offsets: torch.Tensor,
+    along: torch.Tensor,
+    against: torch.Tensor,
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """`_slab_hits` over blocks of `_BLOCK_BOATS` boats, so its temporaries stay in cache."""
-    n_boats = inv_x.shape[1]
-    if n_boats <= _BLOCK_BOATS:
-        return _slab_hits(inv_x, inv_y, offsets)
-    along, against = torch.empty_like(inv_x), torch.empty_like(inv_x)
-    for start in range(0, n_boats, _BLOCK_BOATS):
-        block = slice(start, start + _BLOCK_BOATS)
-        hits = _slab_hits(inv_x[:, block], inv_y[:, block], offsets[:, :, block])
-        along[:, block], against[:, block] = hits
+    """Lower `along` / `against` [L, N] in place to the rectangle hits, in cache-sized blocks."""
+    block_size = _BLOCK_BOATS_PER_THREAD * torch.get_num_threads()
+    for start in range(0, inv_x.shape[1], block_size):
+        block = slice(start, start + block_size)
+        hit_along, hit_against = _slab_hits(inv_x[:, block], inv_y[:, block], offsets[..., block])
+        torch.minimum(along[:, block], hit_along, out=along[:, block])
+        torch.minimum(against[:, block], hit_against, out=against[:, block])
     return along, against
 
 
@@ -175,35 +188,41 @@ def _slab_hits(
 
 
 def _slab_hits_fused(
-    inv_x: torch.Tensor, inv_y: torch.Tensor, offsets: torch.Tensor
+    inv_x: torch.Tensor,
+    inv_y: torch.Tensor,
+    offsets: torch.Tensor,
+    along: torch.Tensor,
+    against: torch.Tensor,
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """`_slab_hits` without out= or blocks, for torch.compile to fuse into one loop."""
+    """`_blocked_slab_hits` as plain expressions, for torch.compile to fuse into one loop."""
     off = offsets[:, :, None, :]
     t_a, t_b = off[0] * inv_x, off[2] * inv_x
     t_near = torch.maximum(torch.minimum(t_a, t_b), off[1] * inv_y)
     t_far = torch.minimum(torch.maximum(t_a, t_b), off[3] * inv_y)
     entry = t_near.clamp_min(0)
-    along = torch.maximum(entry, torch.lerp(entry, t_far, -_MISS_SCALE)).amin(dim=0)
+    hit_along = torch.maximum(entry, torch.lerp(entry, t_far, -_MISS_SCALE)).amin(dim=0)
     entry = t_far.clamp_max(0)
-    against = -torch.minimum(entry, torch.lerp(entry, t_near, -_MISS_SCALE)).amax(dim=0)
-    return along, against
-
-
-def _size_rows(
-    size_cells: SizeLike, n: int, dtype: torch.dtype, device: torch.device
-) -> torch.Tensor:
-    """Map size as [N, 2] (W, H), from a [2] or [N, 2] tensor or a pair of numbers."""
-    size = torch.as_tensor(size_cells, dtype=dtype, device=device)
-    return size.reshape(-1, 2).expand(n, 2)
+    hit_against = -torch.minimum(entry, torch.lerp(entry, t_near, -_MISS_SCALE)).amax(dim=0)
+    return torch.minimum(along, hit_along), torch.minimum(against, hit_against)
 
 
 _COMPILED: dict[str, Callable | None] = {}
+# Let inductor recompute the slab bounds inside its one loop over (rect, line, boat) instead of
+# writing them out as [K, L, N] buffers (its default when a value feeds two reductions).
+_INDUCTOR_OPTIONS = {
+    "realize_reads_threshold": 100,
+    "realize_opusers_threshold": 100,
+    "realize_cpu_opcount_threshold": 1000,
+    "realize_cpu_acc_reads_threshold": 100,
+}
 
 
 def _run_compiled(*args: object) -> torch.Tensor | None:
-    """`_cast_rays` through torch.compile (built on first use); None if compiling fails."""
+    """`_ranges` through torch.compile (built on first use); None if compiling fails."""
     if "cast_rays" not in _COMPILED:
-        _COMPILED["cast_rays"] = torch.compile(_cast_rays_fused, dynamic=False)
+        _COMPILED["cast_rays"] = torch.compile(
+            _ranges_fused, dynamic=False, options=_INDUCTOR_OPTIONS
+        )
     fn = _COMPILED["cast_rays"]
     if fn is None:
         return None
@@ -215,9 +234,9 @@ def _run_compiled(*args: object) -> torch.Tensor | None:
         return None
 
 
-def _cast_rays_fused(*args: object) -> torch.Tensor:
-    """`_cast_rays` with the fused kernel (the function that gets compiled)."""
-    return _cast_rays(*args, _slab_hits_fused)
+def _ranges_fused(*args: object) -> torch.Tensor:
+    """`_ranges` with the fused kernel (the function that gets compiled)."""
+    return _ranges(*args, _slab_hits_fused)
 
 
 # ------------------------------------------------------------------ segments and points
@@ -225,15 +244,15 @@ def segment_hits_rects(
     p0: torch.Tensor, p1: torch.Tensor, rects: torch.Tensor, mask: torch.Tensor
 ) -> torch.Tensor:
     """Bool [N]: the segment p0 -> p1 touches a closed rectangle (either end inside counts)."""
-    delta = (p1 - p0)[:, None, :]  # [N, 1, 2]
-    offsets = rects.to(p0.dtype) - p0.repeat(1, 2)[:, None, :]  # [N, K, 4]
-    offsets[..., :2] -= _EDGE_NUDGE
-    offsets[..., 2:] += _EDGE_NUDGE
-    t_lo = offsets[..., :2] / delta  # division keeps an end exactly on an edge at t == 1
-    t_hi = offsets[..., 2:] / delta
-    t_near = torch.minimum(t_lo, t_hi).amax(dim=-1).clamp_min_(0)
-    t_far = torch.maximum(t_lo, t_hi).amin(dim=-1).clamp_max_(1)
-    return ((t_near <= t_far) & mask).any(dim=-1)
+    if rects.shape[1] == 0:
+        return torch.zeros(p0.shape[0], dtype=torch.bool, device=p0.device)
+    sides, padding = _rects_by_side(rects, mask, p0.dtype)
+    t = _side_offsets(sides, p0)  # [4, K, N]
+    t /= (p1 - p0).T.repeat(2, 1)[:, None, :]  # division: an end exactly on an edge is t == 1
+    t_near = torch.maximum(torch.minimum(t[0], t[2]), torch.minimum(t[1], t[3])).clamp_min_(0)
+    t_far = torch.minimum(torch.maximum(t[0], t[2]), torch.maximum(t[1], t[3])).clamp_max_(1)
+    margin = t_near.sub_(t_far).add_(padding)  # <= 0: the segment meets the rectangle
+    return margin.amin(dim=0) <= 0
 
 
 def points_in_rects(
@@ -264,3 +283,51 @@ def segment_point_distance(p0: torch.Tensor, p1: torch.Tensor, q: torch.Tensor) 
     t = torch.where(length_sq > 0, along / length_sq.clamp_min(torch.finfo(p0.dtype).tiny), 0.0)
     closest = p0 + t.clamp(0, 1)[:, None] * delta
     return (q - closest).norm(dim=-1)
+
+
+# --------------------------------------------------------------------------- shared helpers
+def _size_rows(
+    size_cells: SizeLike, n: int, dtype: torch.dtype, device: torch.device
+) -> torch.Tensor:
+    """Map size as [N, 2] (W, H), from a [2] or [N, 2] tensor or a pair of numbers."""
+    size = torch.as_tensor(size_cells, dtype=dtype, device=device)
+    return size.reshape(-1, 2).expand(n, 2)
+
+
+_SIDES_CACHE: dict[tuple[int, int, torch.dtype], tuple] = {}  # (ids, dtype) -> refs, versions
+_SIDES_CACHE_SIZE = 4  # a few (rects, mask) pairs: e.g. a training and an evaluation env
+
+
+def _rects_by_side(
+    rects: torch.Tensor, mask: torch.Tensor, dtype: torch.dtype
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Rectangles side-major [4, K, N] and padding [K, N] (_FAR on padding rows, else 0).
+
+    Padding rows become (0, +_FAR, 0, -_FAR): an empty y interval for every upward ray line.
+    Results are reused while the same rects and mask tensors are alive and not modified in place.
+    """
+    key = (id(rects), id(mask), dtype)
+    versions = (_version(rects), _version(mask))
+    cached = _SIDES_CACHE.get(key)
+    if cached is not None:
+        rects_ref, mask_ref, cached_versions, out = cached
+        if rects_ref() is rects and mask_ref() is mask and cached_versions == versions:
+            return out
+    keep = mask.to(torch.bool).T[None]  # [1, K, N]
+    empty = torch.tensor([0.0, _FAR, 0.0, -_FAR], dtype=dtype, device=rects.device)
+    sides = torch.where(keep, rects.to(dtype).permute(2, 1, 0), empty[:, None, None])
+    padding = (~keep[0]).to(dtype).mul_(_FAR)
+    out = (sides.contiguous(), padding.contiguous())
+    if None not in versions:
+        if len(_SIDES_CACHE) >= _SIDES_CACHE_SIZE:
+            del _SIDES_CACHE[next(iter(_SIDES_CACHE))]  # the oldest entry
+        _SIDES_CACHE[key] = (weakref.ref(rects), weakref.ref(mask), versions, out)
+    return out
+
+
+def _version(t: torch.Tensor) -> int | None:
+    """The tensor's in-place version counter; None where it has none (inference tensors)."""
+    try:
+        return t._version
+    except RuntimeError:
+        return None
