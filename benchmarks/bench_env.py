@@ -33,8 +33,10 @@ def steps_per_second(fn, n_boats: int, min_time_s: float = 1.0) -> float:
     return calls * n_boats / elapsed
 
 
-def bench(model: str, batch: int, maps) -> dict[str, float]:
-    cfg = compose([f"env={model}", "map=random", "map.resample=fixed"])
+def bench(model: str, batch: int, maps, compiled: bool) -> dict[str, float]:
+    cfg = compose(
+        [f"env={model}", "map=random", "map.resample=fixed", f"env.compiled_sensor={compiled}"]
+    )
     env = make_env(cfg, batch_size=batch, maps=maps[:batch] if batch <= len(maps) else maps)
     base = env.base_env
     td = env.reset()
@@ -65,6 +67,7 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--batches", type=int, nargs="+", default=[1, 64, 1024, 4096])
     parser.add_argument("--models", nargs="+", default=["kinematic", "fossen3dof"])
+    parser.add_argument("--compiled", action="store_true", help="env.compiled_sensor=true")
     parser.add_argument("--out", default="outputs/benchmarks/env.json")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
@@ -75,7 +78,7 @@ def main() -> None:
     print(f"{'model':<11} {'batch':>6} {'sim steps/s':>14} {'torchrl steps/s':>16}")
     for model in args.models:
         for batch in args.batches:
-            result = bench(model, batch, maps)
+            result = bench(model, batch, maps, args.compiled)
             rows.append({"model": model, "batch": batch, **result})
             print(
                 f"{model:<11} {batch:>6} {result['sim_steps_per_s']:>14,.0f} "
@@ -83,7 +86,12 @@ def main() -> None:
             )
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    meta = {"threads": args.threads, "torch": torch.__version__, "cpu": platform.processor()}
+    meta = {
+        "compiled_sensor": args.compiled,
+        "threads": args.threads,
+        "torch": torch.__version__,
+        "cpu": platform.processor(),
+    }
     out.write_text(json.dumps({"meta": meta, "rows": rows}, indent=2))
     print(f"wrote {out}")
 

@@ -50,6 +50,7 @@ class EnvConfig:
     turn_threshold_deg: float = 10.0
     start_jitter_cells: float = 0.0  # uniform start offset in [-j, j] per axis at each reset
     start_heading_jitter_deg: float = 0.0  # uniform start heading offset in [-j, j]
+    compiled_sensor: bool = False  # torch.compile the ray caster (~3x faster, compiles per batch)
     observation: list[str] = field(default_factory=lambda: ["position", "yaw_to_goal", "ranges"])
 
 
@@ -191,6 +192,7 @@ class USVEnv(EnvBase):
             self._size,
             self.env_cfg.n_rays,
             self.env_cfg.max_range_cells,
+            compiled=self.env_cfg.compiled_sensor,
         )
 
     def _observation(self, terms: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
