@@ -170,3 +170,38 @@ def test_bad_config_values_exit_2_with_one_line(tmp_path, override, message):
     lines = [line for line in result.stderr.splitlines() if line.startswith("error:")]
     assert len(lines) == 1 and message in lines[0], result.stderr[-2000:]
     assert "Traceback" not in result.stderr
+
+
+def test_usv_evaluate_scores_a_checkpoint_on_another_map(smoke_run, tmp_path):
+    _, run_dir = smoke_run
+    out = tmp_path / "e.json"
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "usv_rl.evaluate",
+            f"checkpoint={run_dir / 'checkpoint.pt'}",
+            "map=cluttered",
+            "episodes=3",
+            f"out={out}",
+        ],
+        cwd=tmp_path,
+        env=cli_env(tmp_path),
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert result.returncode == 0, result.stderr[-2000:]
+    record = json.loads(out.read_text())
+    assert record["cluttered"]["map"] == "cluttered" and record["cluttered"]["episodes"] == 3
+    assert (tmp_path / "trajectories.png").exists()
+    missing = subprocess.run(
+        [sys.executable, "-m", "usv_rl.evaluate", f"checkpoint={tmp_path / 'none.pt'}"],
+        cwd=tmp_path,
+        env=cli_env(tmp_path),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert missing.returncode == 2 and "checkpoint:" in missing.stderr
+    assert "Traceback" not in missing.stderr

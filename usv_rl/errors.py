@@ -66,3 +66,15 @@ def exit_on_user_error(fn: Callable[..., Any]) -> Callable[..., Any]:
             sys.exit(2)
 
     return wrapper
+
+
+def split_app_args(argv: list[str], app_keys: tuple[str, ...]) -> tuple[dict[str, str], list[str]]:
+    """Split ``key=value`` arguments into a non-Hydra app's own options and Hydra overrides."""
+    options, overrides = {}, []
+    for arg in argv:
+        key, sep, value = arg.partition("=")
+        if key in app_keys and sep:
+            options[key] = value
+        else:
+            overrides.append(arg)
+    return options, overrides

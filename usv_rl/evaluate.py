@@ -14,20 +14,14 @@ from typing import Any
 
 from omegaconf import OmegaConf
 
-from usv_rl.errors import UsvConfigError, run_cli
+from usv_rl.errors import UsvConfigError, run_cli, split_app_args
 
 APP_KEYS = ("checkpoint", "episodes", "out")
 
 
 def parse_args(argv: list[str]) -> tuple[dict[str, str], list[str]]:
     """Split ``key=value`` arguments into this app's options and Hydra overrides."""
-    options, overrides = {}, []
-    for arg in argv:
-        key, sep, value = arg.partition("=")
-        if key in APP_KEYS and sep:
-            options[key] = value
-        else:
-            overrides.append(arg)
+    options, overrides = split_app_args(argv, APP_KEYS)
     if "checkpoint" not in options:
         raise UsvConfigError(
             "checkpoint: required, e.g. checkpoint=outputs/runs/<dir>/checkpoint.pt"

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from usv_rl.errors import UsvConfigError, run_cli
+from usv_rl.errors import UsvConfigError, run_cli, split_app_args
 from usv_rl.maps import Map
 from usv_rl.planners import astar, path_length, shortest_path, theta_star
 
@@ -40,14 +40,7 @@ SAILED_COLOR = "navy"
 
 def parse_args(argv: Sequence[str]) -> tuple[dict[str, str], list[str]]:
     """Split ``key=value`` arguments into this app's options and Hydra overrides."""
-    options, overrides = {}, []
-    for arg in argv:
-        key, sep, value = arg.partition("=")
-        if key in APP_KEYS and sep:
-            options[key] = value
-        else:
-            overrides.append(arg)
-    return options, overrides
+    return split_app_args(list(argv), APP_KEYS)
 
 
 def compose_config(overrides: Sequence[str]) -> DictConfig:

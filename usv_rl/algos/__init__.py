@@ -28,3 +28,28 @@ def make_agent(cfg_algo: DictConfig | Any, env: Any) -> Any:
 
         return A2CAgent(cfg, env)
     raise UsvConfigError(f"algo.name: {cfg.name!r} is not one of {', '.join(ALGORITHMS)}")
+
+
+def make_batch_collector(cfg: Any, env: Any, policy: Any, *, total_frames: int = -1) -> Any:
+    """The unified TorchRL ``Collector`` both algorithms use: ``[num_envs, T]`` batches.
+
+    Batches follow each other without resets (``reset_at_each_iter=False``): the n-step replay
+    transform and GAE both rely on consecutive batches of the same episodes.
+    """
+    from torchrl.collectors import Collector
+    from torchrl.envs.utils import ExplorationType
+
+    if env.batch_size.numel() != cfg.num_envs:
+        raise UsvConfigError(
+            f"algo.num_envs: {cfg.num_envs} but the env has batch_size {tuple(env.batch_size)}"
+        )
+    return Collector(
+        env,
+        policy,
+        frames_per_batch=cfg.frames_per_batch,
+        total_frames=total_frames,
+        init_random_frames=cfg.init_random_frames,
+        exploration_type=ExplorationType.RANDOM,
+        device="cpu",
+        reset_at_each_iter=False,
+    )

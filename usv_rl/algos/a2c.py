@@ -43,6 +43,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.modules import MLP, ProbabilisticActor, TanhNormal, ValueOperator
 from torchrl.objectives import A2CLoss, ValueEstimators
 
+from usv_rl.algos import make_batch_collector
 from usv_rl.errors import UsvConfigError
 
 ACTIVATIONS: dict[str, type[nn.Module]] = {"relu": nn.ReLU, "tanh": nn.Tanh, "elu": nn.ELU}
@@ -226,28 +227,14 @@ def learning_rate(cfg: A2CConfig, frames: int) -> float:
 
 
 def make_collector(
-    cfg: A2CConfig,
+    cfg: Any,
     env: EnvBase,
-    policy: TensorDictModuleBase,
+    policy: Any,
     *,
     total_frames: int = -1,
-    device: str | torch.device = "cpu",
 ) -> Collector:
     """Single-process collector yielding ``[num_envs, frames_per_batch / num_envs]`` batches."""
-    if env.batch_size.numel() != cfg.num_envs:
-        raise UsvConfigError(
-            f"algo.num_envs: {cfg.num_envs} but the env has batch_size {tuple(env.batch_size)}"
-        )
-    return Collector(
-        env,
-        policy,
-        frames_per_batch=cfg.frames_per_batch,
-        total_frames=total_frames,
-        init_random_frames=cfg.init_random_frames,
-        exploration_type=ExplorationType.RANDOM,
-        device=device,
-        reset_at_each_iter=False,  # episodes run across batches; GAE bootstraps at the cut
-    )
+    return make_batch_collector(cfg, env, policy, total_frames=total_frames)
 
 
 def a2c_update(

@@ -52,6 +52,7 @@ from torchrl.envs import EnvBase, MultiStepTransform
 from torchrl.modules import MLP, OrnsteinUhlenbeckProcessModule, TanhModule, ValueOperator
 from torchrl.objectives import DDPGLoss, SoftUpdate, ValueEstimators
 
+from usv_rl.algos import make_batch_collector
 from usv_rl.errors import UsvConfigError
 
 REPLAY_CHOICES = ("uniform", "prioritized", "prioritized_sequences")
@@ -335,27 +336,14 @@ def set_beta(buffer: TensorDictReplayBuffer, cfg: DDPGConfig, frames: int) -> fl
 
 
 def make_collector(
-    cfg: DDPGConfig,
+    cfg: Any,
     env: EnvBase,
-    policy: TensorDictSequential,
+    policy: Any,
     *,
     total_frames: int = -1,
-    device: str | torch.device = "cpu",
 ) -> Collector:
     """Single-process collector yielding ``[num_envs, frames_per_batch / num_envs]`` batches."""
-    if env.batch_size.numel() != cfg.num_envs:
-        raise UsvConfigError(
-            f"algo.num_envs: {cfg.num_envs} but the env has batch_size {tuple(env.batch_size)}"
-        )
-    return Collector(
-        env,
-        policy,
-        frames_per_batch=cfg.frames_per_batch,
-        total_frames=total_frames,
-        init_random_frames=cfg.init_random_frames,
-        device=device,
-        reset_at_each_iter=False,  # the n-step transform relies on consecutive batches
-    )
+    return make_batch_collector(cfg, env, policy, total_frames=total_frames)
 
 
 def updates_per_batch(cfg: DDPGConfig) -> int:
