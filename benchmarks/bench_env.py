@@ -33,9 +33,15 @@ def steps_per_second(fn, n_boats: int, min_time_s: float = 1.0) -> float:
     return calls * n_boats / elapsed
 
 
-def bench(model: str, batch: int, maps, compiled: bool) -> dict[str, float]:
+def bench(model: str, batch: int, maps, compiled: bool, compiled_step: bool) -> dict[str, float]:
     cfg = compose(
-        [f"env={model}", "map=random", "map.resample=fixed", f"env.compiled_sensor={compiled}"]
+        [
+            f"env={model}",
+            "map=random",
+            "map.resample=fixed",
+            f"env.compiled_sensor={compiled}",
+            f"env.compiled_step={compiled_step}",
+        ]
     )
     env = make_env(cfg, batch_size=batch, maps=maps[:batch] if batch <= len(maps) else maps)
     base = env.base_env
@@ -68,6 +74,7 @@ def main() -> None:
     parser.add_argument("--batches", type=int, nargs="+", default=[1, 64, 1024, 4096])
     parser.add_argument("--models", nargs="+", default=["kinematic", "fossen3dof"])
     parser.add_argument("--compiled", action="store_true", help="env.compiled_sensor=true")
+    parser.add_argument("--compiled-step", action="store_true", help="env.compiled_step=true")
     parser.add_argument("--out", default="outputs/benchmarks/env.json")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
@@ -78,7 +85,7 @@ def main() -> None:
     print(f"{'model':<11} {'batch':>6} {'sim steps/s':>14} {'torchrl steps/s':>16}")
     for model in args.models:
         for batch in args.batches:
-            result = bench(model, batch, maps, args.compiled)
+            result = bench(model, batch, maps, args.compiled, args.compiled_step)
             rows.append({"model": model, "batch": batch, **result})
             print(
                 f"{model:<11} {batch:>6} {result['sim_steps_per_s']:>14,.0f} "
@@ -88,6 +95,7 @@ def main() -> None:
     out.parent.mkdir(parents=True, exist_ok=True)
     meta = {
         "compiled_sensor": args.compiled,
+        "compiled_step": args.compiled_step,
         "threads": args.threads,
         "torch": torch.__version__,
         "cpu": platform.processor(),

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 
 import gymnasium
 import pytest
@@ -254,3 +255,20 @@ def test_gymnasium_adapter_passes_check_env():
     assert obs.shape == (19,)
     obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
     assert set(info) >= {"path_length_m", "turns", "collisions", "success"}
+
+
+COMPILE_REASON = "compiles with inductor (~30 s); set USV_TEST_COMPILE=1"
+
+
+@pytest.mark.skipif(not os.environ.get("USV_TEST_COMPILE"), reason=COMPILE_REASON)
+def test_compiled_step_matches_eager():
+    overrides = ["map=random", "map.pool_size=4", "map.resample=fixed"]
+    rollouts = []
+    for compiled in (False, True):
+        env = make_env(compose([*overrides, f"env.compiled_step={compiled}"]), batch_size=4)
+        torch.manual_seed(0)
+        rollouts.append(env.rollout(30, break_when_any_done=False))
+    eager, compiled = rollouts
+    for key in ("position", "ranges", "reward", "turns", "collisions"):
+        close = torch.allclose(eager["next", key].float(), compiled["next", key].float(), atol=1e-4)
+        assert close, key

@@ -51,12 +51,65 @@ class EnvConfig:
     start_jitter_cells: float = 0.0  # uniform start offset in [-j, j] per axis at each reset
     start_heading_jitter_deg: float = 0.0  # uniform start heading offset in [-j, j]
     compiled_sensor: bool = False  # torch.compile the ray caster (~3x faster, compiles per batch)
+    compiled_step: bool = False  # torch.compile collision, goal, reward and sensing of each step
     observation: list[str] = field(default_factory=lambda: ["position", "yaw_to_goal", "ranges"])
 
 
 def _check_choice(where: str, value: str, choices: Sequence[str]) -> None:
     if value not in choices:
         raise UsvConfigError(f"{where}: {value!r} is not one of {', '.join(choices)}")
+
+
+def make_step_outcome(env_cfg: EnvConfig, reward_cfg: RewardConfig, step_cells: float):
+    """The pure-tensor part of a step after the boat moved: collision, goal, reward, turns, ranges.
+
+    Returned as a closure over the configs so that ``torch.compile`` sees tensors only.
+    """
+    block = env_cfg.collision == "block"
+    turn_threshold_rad = math.radians(env_cfg.turn_threshold_deg)
+
+    def outcome(position, new_position, new_heading, heading_change, travelled_m, goal, rects,
+                mask, size, turn_direction):  # fmt: skip
+        collided = points_outside(new_position, size) | segment_hits_rects(
+            position, new_position, rects, mask
+        )
+        if block:  # the move is undone; the heading change stays
+            new_position = torch.where(collided[:, None], position, new_position)
+            travelled_m = torch.where(collided, torch.zeros_like(travelled_m), travelled_m)
+        reached = (
+            segment_point_distance(position, new_position, goal) <= env_cfg.goal_radius_cells
+        ) & ~collided
+        to_goal = goal - new_position
+        yaw_to_goal = wrap_angle(torch.atan2(to_goal[:, 1], to_goal[:, 0]) - new_heading)
+        terms = reward_terms(
+            reward_cfg,
+            reached=reached,
+            collided=collided,
+            distance_before=(goal - position).norm(dim=-1),
+            distance_after=to_goal.norm(dim=-1),
+            yaw_to_goal=yaw_to_goal,
+            heading_change=heading_change,
+            step_cells=step_cells,
+        )
+        reward = torch.stack(list(terms.values()), dim=0).sum(0)
+        # Turns: consecutive turning steps in one direction count as one turn.
+        turning = heading_change.abs() >= turn_threshold_rad
+        direction = torch.where(turning, torch.sign(heading_change), torch.zeros_like(reward))
+        new_turn = turning & (direction != turn_direction)
+        ranges = cast_rays(
+            new_position,
+            new_heading,
+            rects,
+            mask,
+            size,
+            env_cfg.n_rays,
+            env_cfg.max_range_cells,
+            compiled=env_cfg.compiled_sensor and not env_cfg.compiled_step,
+        )
+        return (new_position, travelled_m, collided, reached, terms, reward, new_turn, direction,
+                ranges)  # fmt: skip
+
+    return outcome
 
 
 class USVEnv(EnvBase):
@@ -113,7 +166,6 @@ class USVEnv(EnvBase):
         )
         self.fossen_params = env_cfg.fossen
         self.step_cells = float(env_cfg.kinematic.step_cells)
-        self.turn_threshold_rad = math.radians(env_cfg.turn_threshold_deg)
 
         f32 = dict(dtype=torch.float32, device=self.device)
         rects, mask = stack_obstacles(self.maps)
@@ -140,6 +192,9 @@ class USVEnv(EnvBase):
         self._success = torch.zeros(n, dtype=torch.bool, device=self.device)
         self._turn_direction = torch.zeros(n, **f32)  # sign of the last step's turn, 0 if none
 
+        self._outcome = make_step_outcome(env_cfg, reward_cfg, self.step_cells)
+        if env_cfg.compiled_step:
+            self._outcome = torch.compile(self._outcome, dynamic=False)
         self._make_specs()
         self.rng = torch.Generator(device=self.device)
         self.set_seed(0 if seed is None else seed)
@@ -195,12 +250,14 @@ class USVEnv(EnvBase):
             compiled=self.env_cfg.compiled_sensor,
         )
 
-    def _observation(self, terms: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    def _observation(
+        self, terms: dict[str, torch.Tensor], ranges: torch.Tensor | None = None
+    ) -> dict[str, torch.Tensor]:
         return {
             "position": self._position.clone(),
             "heading": self._heading.clone(),
             "goal": self._goal.clone(),
-            "ranges": self._ranges(),
+            "ranges": self._ranges() if ranges is None else ranges,
             "nu": self._nu.clone(),
             "map_index": self.map_index.clone(),
             "path_length_m": self._path_length_m.clone(),
@@ -283,39 +340,23 @@ class USVEnv(EnvBase):
             new_heading = wrap_angle(new_eta[:, 2])
             heading_change = wrap_angle(new_heading - heading)
 
-        collided = points_outside(new_position, self._size) | segment_hits_rects(
-            position, new_position, self._rects, self._mask
+        outcome = self._outcome(
+            position,
+            new_position,
+            new_heading,
+            heading_change,
+            travelled_m,
+            self._goal,
+            self._rects,
+            self._mask,
+            self._size,
+            self._turn_direction,
         )
-        if cfg.collision == "block":  # the move is undone; the heading change stays
-            new_position = torch.where(collided[:, None], position, new_position)
+        new_position, travelled_m, collided, reached, terms, reward = outcome[:6]
+        new_turn, direction, ranges = outcome[6:]
+        if cfg.collision == "block":
             new_nu = torch.where(collided[:, None], torch.zeros_like(new_nu), new_nu)
-            travelled_m = torch.where(collided, torch.zeros_like(travelled_m), travelled_m)
-        reached = (
-            segment_point_distance(position, new_position, self._goal) <= cfg.goal_radius_cells
-        ) & ~collided
-
-        distance_before = (self._goal - position).norm(dim=-1)
-        distance_after = (self._goal - new_position).norm(dim=-1)
-        to_goal = self._goal - new_position
-        yaw_to_goal = wrap_angle(torch.atan2(to_goal[:, 1], to_goal[:, 0]) - new_heading)
-        terms = reward_terms(
-            self.reward_cfg,
-            reached=reached,
-            collided=collided,
-            distance_before=distance_before,
-            distance_after=distance_after,
-            yaw_to_goal=yaw_to_goal,
-            heading_change=heading_change,
-            step_cells=self.step_cells,
-        )
-        reward = torch.stack(list(terms.values()), dim=0).sum(0)
-
-        # Turns: consecutive turning steps in one direction count as one turn.
-        turning = heading_change.abs() >= self.turn_threshold_rad
-        direction = torch.where(turning, torch.sign(heading_change), torch.zeros_like(steer))
-        new_turn = turning & (direction != self._turn_direction)
         self._turn_direction = direction
-
         self._position, self._heading = new_position, new_heading
         self._nu, self._time_s = new_nu, new_time_s
         self._path_length_m = self._path_length_m + travelled_m
@@ -326,7 +367,9 @@ class USVEnv(EnvBase):
         terminated = reached | (collided & (cfg.collision == "terminate"))
         n = self.n_boats
         out = TensorDict(
-            self._observation(TensorDict(terms, batch_size=[n])), batch_size=[n], device=self.device
+            self._observation(TensorDict(terms, batch_size=[n]), ranges),
+            batch_size=[n],
+            device=self.device,
         )
         out.update(
             {
