@@ -10,10 +10,24 @@ from __future__ import annotations
 from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
+from torch import nn
 
 from usv_rl.errors import UsvConfigError
 
 ALGORITHMS = ("ddpg", "a2c")
+ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh, "elu": nn.ELU}  # for the MLPs' hidden layers
+
+# The entries a learner needs from a collector batch; the rest (env diagnostics, counters, OU
+# state, ...) is dropped before replay or GAE so it costs neither memory nor copies.
+TRANSITION_KEYS: tuple[Any, ...] = (
+    "observation",
+    "action",
+    ("next", "observation"),
+    ("next", "reward"),
+    ("next", "done"),
+    ("next", "terminated"),
+    ("next", "truncated"),
+)
 
 
 def make_agent(cfg_algo: DictConfig | Any, env: Any) -> Any:

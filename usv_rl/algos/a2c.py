@@ -43,22 +43,12 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.modules import MLP, ProbabilisticActor, TanhNormal, ValueOperator
 from torchrl.objectives import A2CLoss, ValueEstimators
 
-from usv_rl.algos import make_batch_collector
+from usv_rl.algos import ACTIVATIONS, TRANSITION_KEYS, make_batch_collector
 from usv_rl.errors import UsvConfigError
 
-ACTIVATIONS: dict[str, type[nn.Module]] = {"relu": nn.ReLU, "tanh": nn.Tanh, "elu": nn.ELU}
 CRITIC_LOSSES = ("l2", "smooth_l1", "l1")
 
-# The entries A2C needs from a collector batch; GAE and the loss write their own keys beside them.
-BATCH_KEYS: tuple[Any, ...] = (
-    "observation",
-    "action",
-    ("next", "observation"),
-    ("next", "reward"),
-    ("next", "done"),
-    ("next", "terminated"),
-    ("next", "truncated"),
-)
+BATCH_KEYS = TRANSITION_KEYS
 
 
 @dataclass

@@ -52,23 +52,12 @@ from torchrl.envs import EnvBase, MultiStepTransform
 from torchrl.modules import MLP, OrnsteinUhlenbeckProcessModule, TanhModule, ValueOperator
 from torchrl.objectives import DDPGLoss, SoftUpdate, ValueEstimators
 
-from usv_rl.algos import make_batch_collector
+from usv_rl.algos import ACTIVATIONS, TRANSITION_KEYS, make_batch_collector
 from usv_rl.errors import UsvConfigError
 
 REPLAY_CHOICES = ("uniform", "prioritized", "prioritized_sequences")
-ACTIVATIONS: dict[str, type[nn.Module]] = {"relu": nn.ReLU, "tanh": nn.Tanh, "elu": nn.ELU}
 
-# The entries DDPG needs from a collector batch; the rest (env diagnostics, OU state, ...) is
-# dropped before the buffer so it neither costs memory nor goes through the n-step gather.
-REPLAY_KEYS: tuple[Any, ...] = (
-    "observation",
-    "action",
-    ("next", "observation"),
-    ("next", "reward"),
-    ("next", "done"),
-    ("next", "terminated"),
-    ("next", "truncated"),
-)
+REPLAY_KEYS = TRANSITION_KEYS
 
 
 @dataclass
