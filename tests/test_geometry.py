@@ -210,12 +210,12 @@ def test_cast_rays_many_boats_cover_every_block():
 
 
 def test_cast_rays_fused_kernel_matches_oracle():
-    """The kernel that compiled=True hands to torch.compile, run eagerly."""
+    """The compile-friendly pieces (what compiled=True and the compiled env step run), eagerly."""
     origin, heading, rects, mask = random_scene(seed=9, n_boats=30, n_rects=6, dtype=torch.float64)
-    size = geometry._size_rows(torch.tensor([MAP_W, MAP_H]), 30, torch.float64, origin.device)
-    sides, _ = geometry._rects_by_side(rects, mask, torch.float64)
-    lines = geometry._line_reciprocals(heading, 12)
-    got = geometry._ranges(origin, *lines, sides, size, True, 9.0, geometry._slab_hits_fused)
+    sides, _ = geometry.rects_by_side(rects, mask, torch.float64)
+    lines = geometry.ray_lines(heading, 12)
+    x, y = origin.T.contiguous()
+    got = geometry.ranges_from_lines(x, y, *lines, sides, float(MAP_W), float(MAP_H), True, 9.0)
     want = exact_ranges(origin, heading, rects, mask, (MAP_W, MAP_H), 12, 9.0)
     np.testing.assert_allclose(got.numpy(), want, atol=1e-9, rtol=0)
 

@@ -58,6 +58,7 @@ def make_env(
         env_cfg.n_rays,
         components=list(env_cfg.observation),
         velocity_scale_mps=env_cfg.fossen.u_max_mps,
+        compiled=env_cfg.compiled_step,
     )
     transforms = Compose(
         observation,

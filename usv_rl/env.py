@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import torch
@@ -25,7 +25,14 @@ from usv_rl.dynamics import (
     wrap_angle,
 )
 from usv_rl.errors import UsvConfigError
-from usv_rl.geometry import cast_rays, points_outside, segment_hits_rects, segment_point_distance
+from usv_rl.geometry import (
+    ranges_from_lines,
+    ranges_from_lines_compiled,
+    ray_lines,
+    rects_by_side,
+    segment_hits_sides,
+    segment_point_distance,
+)
 from usv_rl.maps import Map, stack_obstacles
 from usv_rl.rewards import REWARD_TERMS, RewardConfig, reward_terms
 
@@ -60,22 +67,39 @@ def _check_choice(where: str, value: str, choices: Sequence[str]) -> None:
         raise UsvConfigError(f"{where}: {value!r} is not one of {', '.join(choices)}")
 
 
-def make_step_outcome(env_cfg: EnvConfig, reward_cfg: RewardConfig, step_cells: float):
-    """The pure-tensor part of a step after the boat moved: collision, goal, reward, turns, ranges.
+def make_step_functions(
+    env_cfg: EnvConfig,
+    reward_cfg: RewardConfig,
+    kinematic_params: KinematicParams,
+    cell_size_m: float,
+    size_cells: Sequence[int],
+) -> tuple[Callable, Callable, Callable]:
+    """The pure-tensor parts of a step, as closures over the configs.
 
-    Returned as a closure over the configs so that ``torch.compile`` sees tensors only.
+    ``outcome`` takes a move already made (the 3-DOF model) and finds collision, goal, reward
+    terms, turns, the updated episode counters and the new heading's ray lines;
+    ``kinematic_outcome`` makes the paper's kinematic move first, then does the same; ``sense``
+    casts the rays from the final positions. Positions come as separate x and y rows [N]
+    (contiguous), rectangles as :func:`usv_rl.geometry.rects_by_side` sides, so that they
+    compile (``env.compiled_step``) to loops that vectorise over boats. Moving and sensing are
+    two graphs on purpose: the ray kernel must read the lines and positions as finished buffers;
+    fused into one graph, inductor would recompute them inside its loop over rectangles.
     """
     block = env_cfg.collision == "block"
+    terminate_on_collision = env_cfg.collision == "terminate"
     turn_threshold_rad = math.radians(env_cfg.turn_threshold_deg)
+    width, height = float(size_cells[0]), float(size_cells[1])
+    n_rays, max_range = env_cfg.n_rays, float(env_cfg.max_range_cells)
+    step_cells = float(kinematic_params.step_cells)
 
-    def outcome(position, new_position, new_heading, heading_change, travelled_m, goal, rects,
-                mask, size, turn_direction):  # fmt: skip
-        collided = points_outside(new_position, size) | segment_hits_rects(
-            position, new_position, rects, mask
-        )
+    def outcome(x0, y0, x1, y1, new_heading, heading_change, travelled_m, goal, sides, padding,
+                last_turn_direction, path_length_m, turns, collisions, success):  # fmt: skip
+        outside = (x1 < 0) | (y1 < 0) | (x1 > width) | (y1 > height)
+        collided = outside | segment_hits_sides(x0, y0, x1, y1, sides, padding)
         if block:  # the move is undone; the heading change stays
-            new_position = torch.where(collided[:, None], position, new_position)
+            x1, y1 = torch.where(collided, x0, x1), torch.where(collided, y0, y1)
             travelled_m = torch.where(collided, torch.zeros_like(travelled_m), travelled_m)
+        position, new_position = torch.stack((x0, y0), -1), torch.stack((x1, y1), -1)
         reached = (
             segment_point_distance(position, new_position, goal) <= env_cfg.goal_radius_cells
         ) & ~collided
@@ -91,25 +115,43 @@ def make_step_outcome(env_cfg: EnvConfig, reward_cfg: RewardConfig, step_cells: 
             heading_change=heading_change,
             step_cells=step_cells,
         )
-        reward = torch.stack(list(terms.values()), dim=0).sum(0)
         # Turns: consecutive turning steps in one direction count as one turn.
         turning = heading_change.abs() >= turn_threshold_rad
-        direction = torch.where(turning, torch.sign(heading_change), torch.zeros_like(reward))
-        new_turn = turning & (direction != turn_direction)
-        ranges = cast_rays(
-            new_position,
-            new_heading,
-            rects,
-            mask,
-            size,
-            env_cfg.n_rays,
-            env_cfg.max_range_cells,
-            compiled=env_cfg.compiled_sensor and not env_cfg.compiled_step,
-        )
-        return (new_position, travelled_m, collided, reached, terms, reward, new_turn, direction,
-                ranges)  # fmt: skip
+        direction = torch.where(turning, torch.sign(heading_change), torch.zeros_like(x1))
+        new_turn = turning & (direction != last_turn_direction)
+        terminated = reached | collided if terminate_on_collision else reached
+        return {
+            "x": x1,
+            "y": y1,
+            "position": new_position,
+            "heading": new_heading,
+            "collided": collided,
+            "terminated": terminated,
+            "terms": terms,
+            "reward": torch.stack(list(terms.values()), dim=0).sum(0),
+            "turn_direction": direction,
+            "path_length_m": path_length_m + travelled_m,
+            "turns": turns + new_turn.long(),
+            "collisions": collisions + collided.long(),
+            "success": success | reached,
+            "lines": ray_lines(new_heading, n_rays),
+        }
 
-    return outcome
+    def kinematic_outcome(x0, y0, heading, steer, speed, *rest):
+        position = torch.stack((x0, y0), -1)
+        new_position, new_heading, heading_change = kinematic_step(
+            position, heading, steer, speed, kinematic_params
+        )
+        travelled_m = (new_position - position).norm(dim=-1) * cell_size_m
+        x1, y1 = new_position[:, 0], new_position[:, 1]
+        return outcome(x0, y0, x1, y1, new_heading, heading_change, travelled_m, *rest)
+
+    def sense(x, y, lines, sides, blocked: bool = False):
+        return ranges_from_lines(
+            x, y, *lines, sides, width, height, n_rays % 2 == 0, max_range, blocked=blocked
+        )
+
+    return outcome, kinematic_outcome, sense
 
 
 class USVEnv(EnvBase):
@@ -174,15 +216,15 @@ class USVEnv(EnvBase):
         self._pool_start = torch.tensor([m.start for m in self.maps], **f32)
         self._pool_goal = torch.tensor([m.goal for m in self.maps], **f32)
         self._pool_heading = torch.tensor([m.start_heading_rad() for m in self.maps], **f32)
-        self._size = torch.tensor(self.map_size_cells, **f32)
         self._discrete_steer = torch.tensor(DISCRETE5_STEER, **f32)
 
         n = batch_size
         self.map_index = torch.arange(n, device=self.device) % len(self.maps)
-        self._rects = self._pool_rects[self.map_index]
-        self._mask = self._pool_mask[self.map_index]
+        self._sides, self._padding = self._sides_of(self.map_index)
         self._goal = self._pool_goal[self.map_index]
         self._position = self._pool_start[self.map_index].clone()
+        self._xy = tuple(self._position.T.contiguous())  # x and y rows [N] of the positions
+        self._ranges_now: torch.Tensor | None = None  # the last ranges returned
         self._heading = self._pool_heading[self.map_index].clone()
         self._nu = torch.zeros(n, 3, **f32)
         self._time_s = torch.zeros(n, **f32)
@@ -192,9 +234,12 @@ class USVEnv(EnvBase):
         self._success = torch.zeros(n, dtype=torch.bool, device=self.device)
         self._turn_direction = torch.zeros(n, **f32)  # sign of the last step's turn, 0 if none
 
-        self._outcome = make_step_outcome(env_cfg, reward_cfg, self.step_cells)
+        self._outcome, self._kinematic_outcome, self._sense = make_step_functions(
+            env_cfg, reward_cfg, self.kinematic_params, self.cell_size_m, self.map_size_cells
+        )
         if env_cfg.compiled_step:
             self._outcome = torch.compile(self._outcome, dynamic=False)
+            self._kinematic_outcome = torch.compile(self._kinematic_outcome, dynamic=False)
         self._make_specs()
         self.rng = torch.Generator(device=self.device)
         self.set_seed(0 if seed is None else seed)
@@ -238,26 +283,30 @@ class USVEnv(EnvBase):
         )
 
     # --------------------------------------------------------------- helpers
-    def _ranges(self) -> torch.Tensor:
-        return cast_rays(
-            self._position,
-            self._heading,
-            self._rects,
-            self._mask,
-            self._size,
-            self.env_cfg.n_rays,
-            self.env_cfg.max_range_cells,
-            compiled=self.env_cfg.compiled_sensor,
-        )
+    def _sides_of(self, map_index: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Each boat's rectangles side-major [4, K, N] and padding [K, N] (see geometry)."""
+        return rects_by_side(self._pool_rects[map_index], self._pool_mask[map_index])
+
+    def _ranges(self, x: torch.Tensor, y: torch.Tensor, lines: tuple) -> torch.Tensor:
+        """Ranges [N, n_rays] from positions as x, y rows [N] and the heading's ray lines."""
+        cfg = self.env_cfg
+        if cfg.compiled_sensor or cfg.compiled_step:
+            ranges = ranges_from_lines_compiled(
+                x, y, *lines, self._sides, *map(float, self.map_size_cells),
+                cfg.n_rays % 2 == 0, float(cfg.max_range_cells),
+            )  # fmt: skip
+            if ranges is not None:
+                return ranges
+        return self._sense(x, y, lines, self._sides, blocked=True)
 
     def _observation(
-        self, terms: dict[str, torch.Tensor], ranges: torch.Tensor | None = None
+        self, terms: dict[str, torch.Tensor], ranges: torch.Tensor
     ) -> dict[str, torch.Tensor]:
         return {
             "position": self._position.clone(),
             "heading": self._heading.clone(),
             "goal": self._goal.clone(),
-            "ranges": self._ranges() if ranges is None else ranges,
+            "ranges": ranges,
             "nu": self._nu.clone(),
             "map_index": self.map_index.clone(),
             "path_length_m": self._path_length_m.clone(),
@@ -282,11 +331,18 @@ class USVEnv(EnvBase):
         else:
             reset = torch.ones(n, dtype=torch.bool, device=self.device)
 
+        # A partial reset recomputes the rectangles and ranges of the reset boats only.
+        partial = self._ranges_now is not None and not bool(reset.all())
+        index = reset.nonzero().squeeze(-1) if partial else None
         if self.resample == "per_episode":
             drawn = torch.randint(len(self.maps), (n,), generator=self.rng, device=self.device)
             self.map_index = torch.where(reset, drawn, self.map_index)
-            self._rects = self._pool_rects[self.map_index]
-            self._mask = self._pool_mask[self.map_index]
+            if partial:
+                sides, padding = self._sides_of(self.map_index[index])
+                self._sides = self._sides.index_copy(-1, index, sides)
+                self._padding = self._padding.index_copy(-1, index, padding)
+            else:
+                self._sides, self._padding = self._sides_of(self.map_index)
             self._goal = self._pool_goal[self.map_index]
 
         def merge(fresh: torch.Tensor, current: torch.Tensor) -> torch.Tensor:
@@ -313,7 +369,16 @@ class USVEnv(EnvBase):
 
         zeros = torch.zeros(n, dtype=torch.float32, device=self.device)
         terms = TensorDict({term: zeros.clone() for term in REWARD_TERMS}, batch_size=[n])
-        out = TensorDict(self._observation(terms), batch_size=[n], device=self.device)
+        self._xy = tuple(self._position.T.contiguous())
+        if partial:
+            x, y = self._xy[0][index], self._xy[1][index]
+            lines = ray_lines(self._heading[index], self.env_cfg.n_rays)
+            fresh = self._sense(x, y, lines, self._sides[..., index], blocked=True)
+            ranges = self._ranges_now.index_copy(0, index, fresh)
+        else:
+            ranges = self._ranges(*self._xy, ray_lines(self._heading, self.env_cfg.n_rays))
+        self._ranges_now = ranges
+        out = TensorDict(self._observation(terms, ranges), batch_size=[n], device=self.device)
         done = torch.zeros(n, 1, dtype=torch.bool, device=self.device)
         out.update({"done": done, "terminated": done.clone(), "truncated": done.clone()})
         return out
@@ -322,61 +387,46 @@ class USVEnv(EnvBase):
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         cfg = self.env_cfg
         steer, speed = self._steer_speed(tensordict["action"])
-        position, heading = self._position, self._heading
-
+        x0, y0 = self._xy  # x and y rows of the positions: the kernels vectorise over boats
+        rest = (
+            self._goal, self._sides, self._padding, self._turn_direction,
+            self._path_length_m, self._turns, self._collisions, self._success,
+        )  # fmt: skip
         if cfg.dynamics == "kinematic":
-            new_position, new_heading, heading_change = kinematic_step(
-                position, heading, steer, speed, self.kinematic_params
-            )
-            travelled_m = (new_position - position).norm(dim=-1) * self.cell_size_m
-            new_nu, new_time_s = self._nu, self._time_s
+            new = self._kinematic_outcome(x0, y0, self._heading, steer, speed, *rest)
         else:
-            eta = torch.cat([position * self.cell_size_m, heading[:, None]], dim=-1)
+            eta = torch.cat([self._position * self.cell_size_m, self._heading[:, None]], dim=-1)
             speed_cmd = speed if cfg.speed_control else None
-            new_eta, new_nu, new_time_s, travelled_m = fossen_step(
+            new_eta, nu, self._time_s, travelled_m = fossen_step(
                 eta, self._nu, self._time_s, steer, speed_cmd, self.fossen_params
             )
-            new_position = new_eta[:, :2] / self.cell_size_m
+            x1, y1 = (new_eta[:, :2] / self.cell_size_m).T.contiguous()
             new_heading = wrap_angle(new_eta[:, 2])
-            heading_change = wrap_angle(new_heading - heading)
+            heading_change = wrap_angle(new_heading - self._heading)
+            new = self._outcome(x0, y0, x1, y1, new_heading, heading_change, travelled_m, *rest)
+            if cfg.collision == "block":
+                nu = torch.where(new["collided"][:, None], torch.zeros_like(nu), nu)
+            self._nu = nu
+        self._xy = (new["x"], new["y"])
+        self._position, self._heading = new["position"], new["heading"]
+        self._turn_direction = new["turn_direction"]
+        self._path_length_m, self._turns = new["path_length_m"], new["turns"]
+        self._collisions, self._success = new["collisions"], new["success"]
+        ranges = self._ranges_now = self._ranges(new["x"], new["y"], new["lines"])
 
-        outcome = self._outcome(
-            position,
-            new_position,
-            new_heading,
-            heading_change,
-            travelled_m,
-            self._goal,
-            self._rects,
-            self._mask,
-            self._size,
-            self._turn_direction,
-        )
-        new_position, travelled_m, collided, reached, terms, reward = outcome[:6]
-        new_turn, direction, ranges = outcome[6:]
-        if cfg.collision == "block":
-            new_nu = torch.where(collided[:, None], torch.zeros_like(new_nu), new_nu)
-        self._turn_direction = direction
-        self._position, self._heading = new_position, new_heading
-        self._nu, self._time_s = new_nu, new_time_s
-        self._path_length_m = self._path_length_m + travelled_m
-        self._turns = self._turns + new_turn.long()
-        self._collisions = self._collisions + collided.long()
-        self._success = self._success | reached
-
-        terminated = reached | (collided & (cfg.collision == "terminate"))
         n = self.n_boats
         out = TensorDict(
-            self._observation(TensorDict(terms, batch_size=[n]), ranges),
+            self._observation(TensorDict(new["terms"], batch_size=[n]), ranges),
             batch_size=[n],
             device=self.device,
         )
+        terminated = new["terminated"][:, None]
         out.update(
             {
-                "reward": reward[:, None],
-                "done": terminated[:, None].clone(),
-                "terminated": terminated[:, None],
-                "truncated": torch.zeros_like(terminated[:, None]),
+                "reward": new["reward"][:, None],
+                "done": terminated.clone(),
+                "terminated": terminated,
+                "truncated": torch.zeros_like(terminated),
             }
         )
         return out

@@ -8,7 +8,8 @@ keeps the dtype of the positions it is given (float32 by default).
 Ray casting is the slab method, arranged for speed on CPU:
 - beams j and j + n/2 lie on one line, so one slab interval per line gives both beams; each line
   is oriented so that its y component is >= 0, which fixes the order of the y slab bounds;
-- boats are the contiguous axis ([K, lines, N] temporaries) and the eager kernel runs in
+- boats are the contiguous axis ([K, lines, N] temporaries, origins as separate x and y rows,
+  so that every load in the inner loop is contiguous and vectorises) and the eager kernel runs in
   cache-sized blocks of boats; there are no boolean temporaries (slow on CPU): a miss is pushed
   out of reach by a large multiple of its miss margin instead of a `where`;
 - offsets that are exactly zero are moved off zero by `_EDGE_NUDGE`, far below float resolution,
@@ -17,11 +18,14 @@ Ray casting is the slab method, arranged for speed on CPU:
 The side-major copy of the rectangles is cached for the last few `(rects, mask)` pairs (by
 identity and in-place version), so an env that passes the same tensors every step transposes
 them once. `cast_rays(..., compiled=True)` runs the same maths through `torch.compile`.
+
+For a caller that compiles its own step (the env's `compiled_step`), the pieces are pure tensor
+functions without caches: `rects_by_side` (once per map change), `ray_lines`,
+`ranges_from_lines[_compiled]` and `segment_hits_sides`.
 """
 
 from __future__ import annotations
 
-import functools
 import math
 import warnings
 import weakref
@@ -38,7 +42,6 @@ _MISS_SCALE = 1e30  # a miss margin times this is far beyond any range
 _BLOCK_BOATS_PER_THREAD = 512  # eager kernel block size per intra-op thread (fits in L2)
 
 SizeLike = torch.Tensor | Sequence[float]
-Kernel = Callable[..., tuple[torch.Tensor, torch.Tensor]]
 
 
 # --------------------------------------------------------------------------- ray casting
@@ -58,61 +61,71 @@ def cast_rays(
     Ranges are clipped to `max_range`; an origin inside a rectangle, on or outside the border
     gives 0 on every beam. `compiled=True` runs a `torch.compile`d version (falls back to eager).
     """
+    _check_rays(n_rays, max_range)
+    dtype = origin.dtype
+    sides, _ = _rects_by_side(rects, mask, dtype)
+    size = _size_rows(size_cells, origin.shape[0], dtype, origin.device)
+    x, y = origin.T.contiguous()  # one contiguous row per coordinate: the kernels vectorise
+    inv_x, inv_y, flip = ray_lines(heading.to(dtype), n_rays)
+    args = (x, y, inv_x, inv_y, flip, sides, size[:, 0], size[:, 1], n_rays % 2 == 0, max_range)
+    if compiled:
+        ranges = ranges_from_lines_compiled(*args)
+        if ranges is not None:
+            return ranges
+    return ranges_from_lines(*args, blocked=True)
+
+
+def _check_rays(n_rays: int, max_range: float) -> None:
     if isinstance(n_rays, bool) or not isinstance(n_rays, int) or n_rays < 1:
         raise UsvConfigError(f"n_rays: {n_rays!r} must be an integer >= 1")
     if not 0 < max_range < _FAR:
         raise UsvConfigError(f"max_range: {max_range!r} must be > 0 and < {_FAR:g} cells")
-    dtype = origin.dtype
-    sides, _ = _rects_by_side(rects, mask, dtype)
-    size = _size_rows(size_cells, origin.shape[0], dtype, origin.device)
-    inv_x, inv_y, flip = _line_reciprocals(heading.to(dtype), n_rays)
-    args = (origin, inv_x, inv_y, flip, sides, size, n_rays % 2 == 0, float(max_range))
-    if compiled:
-        ranges = _run_compiled(*args)
-        if ranges is not None:
-            return ranges
-    return _ranges(*args, _blocked_slab_hits)
 
 
-def _line_reciprocals(
+def ray_lines(
     heading: torch.Tensor, n_rays: int
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """Per line [L, N]: 1 / direction x, 1 / direction y (>= 1) and flip (1.0 or 0.0).
 
     Line l carries beam l (and beam l + n/2 when n is even). It is oriented so that its y
-    component is >= 0; `flip` is 1 where that points opposite to beam l.
+    component is >= 0; `flip` is 1 where that points opposite to beam l. Pure tensor code
+    (no caches), so it can run inside a `torch.compile`d step.
     """
-    angle = heading[None, :] + _beam_steps(n_rays, heading.dtype, heading.device)[:, None]
+    n_lines = n_rays // 2 if n_rays % 2 == 0 else n_rays
+    steps = torch.arange(n_lines, dtype=torch.float64, device=heading.device) * (
+        2 * math.pi / n_rays
+    )
+    angle = heading[None, :] + steps.to(heading.dtype)[:, None]
     sin = torch.sin(angle)
     sign = torch.copysign(torch.ones_like(sin), sin)
-    inv_x = torch.cos(angle).mul_(sign).reciprocal_().clamp_(-_MAX_INVERSE, _MAX_INVERSE)
-    inv_y = sin.mul_(sign).reciprocal_().clamp_max_(_MAX_INVERSE)
-    return inv_x, inv_y, sign.sub_(1).mul_(-0.5)
+    inv_x = (torch.cos(angle) * sign).reciprocal().clamp(-_MAX_INVERSE, _MAX_INVERSE)
+    inv_y = (sin * sign).reciprocal().clamp_max(_MAX_INVERSE)
+    return inv_x, inv_y, (sign - 1) * -0.5
 
 
-@functools.lru_cache(maxsize=32)
-def _beam_steps(n_rays: int, dtype: torch.dtype, device: torch.device) -> torch.Tensor:
-    """Angle of beam l from the heading, 2 pi l / n_rays, for the lines l (see above)."""
-    n_lines = n_rays // 2 if n_rays % 2 == 0 else n_rays
-    steps = torch.arange(n_lines, dtype=torch.float64) * (2 * math.pi / n_rays)
-    return steps.to(dtype=dtype, device=device)
-
-
-def _ranges(
-    origin: torch.Tensor,
+def ranges_from_lines(
+    x: torch.Tensor,
+    y: torch.Tensor,
     inv_x: torch.Tensor,
     inv_y: torch.Tensor,
     flip: torch.Tensor,
     sides: torch.Tensor,
-    size: torch.Tensor,
+    width: torch.Tensor | float,
+    height: torch.Tensor | float,
     paired: bool,
     max_range: float,
-    kernel: Kernel,
+    blocked: bool = False,
 ) -> torch.Tensor:
-    """Ranges [N, n_rays] from the lines; `kernel` finds rectangle hits along and against them."""
-    along, against = _border_exits(origin, size, inv_x, inv_y, max_range)
+    """Ranges [N, n_rays] from origins x, y [N], `ray_lines` and `rects_by_side` sides.
+
+    `paired` is True for an even number of rays. By default the plain-expression form that
+    `torch.compile` fuses into one loop over (rectangle, line, boat); `blocked=True` runs the
+    in-place eager kernel in cache-sized blocks of boats instead (the fast form without compile).
+    """
+    along, against = _border_exits(x, y, width, height, inv_x, inv_y, max_range)
     if sides.shape[1] > 0:
-        along, against = kernel(inv_x, inv_y, _side_offsets(sides, origin), along, against)
+        kernel = _blocked_slab_hits if blocked else _slab_hits_fused
+        along, against = kernel(inv_x, inv_y, _side_offsets(sides, x, y), along, against)
     # Beam l is `along` unless its line was flipped; beam l + n/2 is the other one. Blending
     # with 0/1 weights is exact for finite ranges.
     keep = 1 - flip
@@ -123,28 +136,28 @@ def _ranges(
 
 
 def _border_exits(
-    origin: torch.Tensor,
-    size: torch.Tensor,
+    x: torch.Tensor,
+    y: torch.Tensor,
+    width: torch.Tensor | float,
+    height: torch.Tensor | float,
     inv_x: torch.Tensor,
     inv_y: torch.Tensor,
     max_range: float,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Distance along / against each line to the border, in [0, max_range]; 0 if not inside."""
-    x, y = origin[:, 0], origin[:, 1]
-    to_left, to_right = -x * inv_x, (size[:, 0] - x) * inv_x
-    along = torch.minimum(torch.maximum(to_left, to_right), (size[:, 1] - y) * inv_y)
-    against = torch.minimum(torch.minimum(to_left, to_right).neg_(), y * inv_y)
-    inside = torch.minimum(origin, size - origin).amin(dim=1) > 0  # strictly inside the map
-    cap = inside.to(origin.dtype).mul_(max_range)
-    zero = torch.zeros((), dtype=origin.dtype, device=origin.device)
-    return torch.clamp(along, zero, cap), torch.clamp(against, zero, cap)
+    to_left, to_right = -x * inv_x, (width - x) * inv_x
+    along = torch.minimum(torch.maximum(to_left, to_right), (height - y) * inv_y)
+    against = -torch.maximum(torch.minimum(to_left, to_right), -y * inv_y)
+    inside = (x > 0) & (y > 0) & (x < width) & (y < height)  # strictly inside the map
+    cap = inside.to(x.dtype) * max_range
+    return torch.minimum(along.clamp_min(0), cap), torch.minimum(against.clamp_min(0), cap)
 
 
-def _side_offsets(sides: torch.Tensor, origin: torch.Tensor) -> torch.Tensor:
+def _side_offsets(sides: torch.Tensor, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
     """Rectangle sides minus the origin, [4, K, N], with exact zeros nudged outwards."""
     nudge = torch.tensor([-_EDGE_NUDGE, -_EDGE_NUDGE, _EDGE_NUDGE, _EDGE_NUDGE], dtype=sides.dtype)
-    offsets = sides - origin.T.repeat(2, 1)[:, None, :]  # origin as x, y, x, y
-    return offsets.add_(nudge.to(sides.device)[:, None, None])
+    offsets = sides - torch.stack((x, y, x, y))[:, None, :]
+    return offsets + nudge.to(sides.device)[:, None, None]
 
 
 def _blocked_slab_hits(
@@ -217,11 +230,15 @@ _INDUCTOR_OPTIONS = {
 }
 
 
-def _run_compiled(*args: object) -> torch.Tensor | None:
-    """`_ranges` through torch.compile (built on first use); None if compiling fails."""
+def ranges_from_lines_compiled(*args: object) -> torch.Tensor | None:
+    """`ranges_from_lines` through torch.compile (built on first use); None if compiling fails.
+
+    Its inputs must be materialised tensors (not values computed in the same compiled graph):
+    the options above make inductor recompute any fused producer inside the big loop.
+    """
     if "cast_rays" not in _COMPILED:
         _COMPILED["cast_rays"] = torch.compile(
-            _ranges_fused, dynamic=False, options=_INDUCTOR_OPTIONS
+            ranges_from_lines, dynamic=False, options=_INDUCTOR_OPTIONS
         )
     fn = _COMPILED["cast_rays"]
     if fn is None:
@@ -234,11 +251,6 @@ def _run_compiled(*args: object) -> torch.Tensor | None:
         return None
 
 
-def _ranges_fused(*args: object) -> torch.Tensor:
-    """`_ranges` with the fused kernel (the function that gets compiled)."""
-    return _ranges(*args, _slab_hits_fused)
-
-
 # ------------------------------------------------------------------ segments and points
 def segment_hits_rects(
     p0: torch.Tensor, p1: torch.Tensor, rects: torch.Tensor, mask: torch.Tensor
@@ -247,11 +259,26 @@ def segment_hits_rects(
     if rects.shape[1] == 0:
         return torch.zeros(p0.shape[0], dtype=torch.bool, device=p0.device)
     sides, padding = _rects_by_side(rects, mask, p0.dtype)
-    t = _side_offsets(sides, p0)  # [4, K, N]
-    t /= (p1 - p0).T.repeat(2, 1)[:, None, :]  # division: an end exactly on an edge is t == 1
-    t_near = torch.maximum(torch.minimum(t[0], t[2]), torch.minimum(t[1], t[3])).clamp_min_(0)
-    t_far = torch.minimum(torch.maximum(t[0], t[2]), torch.maximum(t[1], t[3])).clamp_max_(1)
-    margin = t_near.sub_(t_far).add_(padding)  # <= 0: the segment meets the rectangle
+    x0, y0 = p0.T.contiguous()
+    x1, y1 = p1.to(p0.dtype).T.contiguous()
+    return segment_hits_sides(x0, y0, x1, y1, sides, padding)
+
+
+def segment_hits_sides(
+    x0: torch.Tensor,
+    y0: torch.Tensor,
+    x1: torch.Tensor,
+    y1: torch.Tensor,
+    sides: torch.Tensor,
+    padding: torch.Tensor,
+) -> torch.Tensor:
+    """`segment_hits_rects` on `rects_by_side` sides, ends as x, y rows [N] (compile-friendly)."""
+    t = _side_offsets(sides, x0, y0)  # [4, K, N]
+    dx, dy = x1 - x0, y1 - y0
+    t = t / torch.stack((dx, dy, dx, dy))[:, None, :]  # division: an end on an edge is t == 1
+    t_near = torch.maximum(torch.minimum(t[0], t[2]), torch.minimum(t[1], t[3])).clamp_min(0)
+    t_far = torch.minimum(torch.maximum(t[0], t[2]), torch.maximum(t[1], t[3])).clamp_max(1)
+    margin = t_near - t_far + padding  # <= 0: the segment meets the rectangle
     return margin.amin(dim=0) <= 0
 
 
@@ -298,14 +325,24 @@ _SIDES_CACHE: dict[tuple[int, int, torch.dtype], tuple] = {}  # (ids, dtype) -> 
 _SIDES_CACHE_SIZE = 4  # a few (rects, mask) pairs: e.g. a training and an evaluation env
 
 
-def _rects_by_side(
-    rects: torch.Tensor, mask: torch.Tensor, dtype: torch.dtype
+def rects_by_side(
+    rects: torch.Tensor, mask: torch.Tensor, dtype: torch.dtype = torch.float32
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Rectangles side-major [4, K, N] and padding [K, N] (_FAR on padding rows, else 0).
 
     Padding rows become (0, +_FAR, 0, -_FAR): an empty y interval for every upward ray line.
-    Results are reused while the same rects and mask tensors are alive and not modified in place.
     """
+    keep = mask.to(torch.bool).T[None]  # [1, K, N]
+    empty = torch.tensor([0.0, _FAR, 0.0, -_FAR], dtype=dtype, device=rects.device)
+    sides = torch.where(keep, rects.to(dtype).permute(2, 1, 0), empty[:, None, None])
+    padding = (~keep[0]).to(dtype).mul_(_FAR)
+    return sides.contiguous(), padding.contiguous()
+
+
+def _rects_by_side(
+    rects: torch.Tensor, mask: torch.Tensor, dtype: torch.dtype
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """`rects_by_side`, reused while the same rects and mask tensors are alive and unmodified."""
     key = (id(rects), id(mask), dtype)
     versions = (_version(rects), _version(mask))
     cached = _SIDES_CACHE.get(key)
@@ -313,11 +350,7 @@ def _rects_by_side(
         rects_ref, mask_ref, cached_versions, out = cached
         if rects_ref() is rects and mask_ref() is mask and cached_versions == versions:
             return out
-    keep = mask.to(torch.bool).T[None]  # [1, K, N]
-    empty = torch.tensor([0.0, _FAR, 0.0, -_FAR], dtype=dtype, device=rects.device)
-    sides = torch.where(keep, rects.to(dtype).permute(2, 1, 0), empty[:, None, None])
-    padding = (~keep[0]).to(dtype).mul_(_FAR)
-    out = (sides.contiguous(), padding.contiguous())
+    out = rects_by_side(rects, mask, dtype)
     if None not in versions:
         if len(_SIDES_CACHE) >= _SIDES_CACHE_SIZE:
             del _SIDES_CACHE[next(iter(_SIDES_CACHE))]  # the oldest entry

@@ -61,6 +61,7 @@ class USVObservation(Transform):
         components: Sequence[str] = ("position", "yaw_to_goal", "ranges"),
         velocity_scale_mps: float = 2.5,
         out_key: str = "observation",
+        compiled: bool = False,
     ) -> None:
         super().__init__(in_keys=list(RAW_KEYS), out_keys=[out_key])
         self.components = list(components)
@@ -71,9 +72,22 @@ class USVObservation(Transform):
         self.diagonal_cells = math.hypot(width, height)
         self.max_range_cells = float(max_range_cells)
         self.velocity_scale_mps = float(velocity_scale_mps)
+        # torch.compile fuses the ~10 small ops into one loop (the env's `compiled_step`).
+        self._compute = torch.compile(self._vector, dynamic=False) if compiled else self._vector
 
     def _features(self, td: TensorDictBase) -> torch.Tensor:
-        position, heading, goal = td["position"], td["heading"], td["goal"]
+        nu = td["nu"] if "velocity" in self.components else None
+        return self._compute(td["position"], td["heading"], td["goal"], td["ranges"], nu)
+
+    def _vector(
+        self,
+        position: torch.Tensor,
+        heading: torch.Tensor,
+        goal: torch.Tensor,
+        ranges: torch.Tensor,
+        nu: torch.Tensor | None,
+    ) -> torch.Tensor:
+        """The observation [..., D] from the raw keys, as a pure function of tensors."""
         to_goal = goal - position
         parts = []
         for name in self.components:
@@ -84,13 +98,12 @@ class USVObservation(Transform):
                 alpha = torch.remainder(alpha + math.pi, 2 * math.pi) - math.pi
                 parts.append((alpha / math.pi)[..., None])
             elif name == "ranges":
-                parts.append(td["ranges"] / self.max_range_cells)
+                parts.append(ranges / self.max_range_cells)
             elif name == "distance_to_goal":
                 parts.append(to_goal.norm(dim=-1, keepdim=True) / self.diagonal_cells)
             elif name == "heading":
                 parts.append(torch.stack([heading.cos(), heading.sin()], dim=-1))
             elif name == "velocity":
-                nu = td["nu"]
                 scale = nu.new_tensor([self.velocity_scale_mps, self.velocity_scale_mps, 1.0])
                 parts.append(nu / scale)
         return torch.cat(parts, dim=-1).to(torch.float32)
