@@ -202,6 +202,40 @@ def test_partial_reset_only_touches_masked_boats():
     assert out["step_count"][:, 0].tolist() == [0, 3, 0, 3]
 
 
+def test_partial_reset_senses_the_new_map_of_each_reset_boat():
+    """After a partial reset that draws new maps, every boat senses exactly what a lone boat
+    on its map senses, at the reset and on the next step (the partial path recasts only the
+    reset boats and patches their rectangles in)."""
+    cfg = compose(["map=random", "map.pool_size=6", "map.resample=per_episode"])
+    env = make_env(cfg, batch_size=6, seed=1)
+    td = env.reset()
+    for _ in range(4):
+        td["action"] = torch.full((6, 2), 0.3)
+        td = env.step(td)["next"]
+    before = td["ranges"].clone()
+    reset = torch.tensor([True, False, False, True, True, False])
+    td["_reset"] = reset[:, None]
+    out = env.reset(td)
+    assert torch.equal(out["ranges"][~reset], before[~reset])
+    out["action"] = torch.full((6, 2), -0.4)
+    stepped = env.step(out.clone())["next"]
+    maps = env.base_env.maps
+    for i in range(6):
+        alone = make_env(cfg, batch_size=1, maps=[maps[int(out["map_index"][i])]])
+        alone.base_env.map_index[:] = 0
+        lone = alone.reset()
+        if reset[i]:
+            assert torch.allclose(lone["ranges"][0], out["ranges"][i], atol=1e-4)
+        base = alone.base_env
+        base._position = out["position"][i : i + 1].clone()
+        base._xy = tuple(base._position.T.contiguous())
+        base._heading = out["heading"][i : i + 1].clone()
+        lone["action"] = torch.full((1, 2), -0.4)
+        lone_next = alone.step(lone)["next"]
+        assert torch.allclose(lone_next["position"][0], stepped["position"][i])
+        assert torch.allclose(lone_next["ranges"][0], stepped["ranges"][i], atol=1e-4)
+
+
 def rollout_positions(seed: int, steps: int = 60) -> tuple[torch.Tensor, torch.Tensor]:
     cfg = compose(["map=random", "map.pool_size=8", "env.max_steps=20"])
     env = make_env(cfg, batch_size=5, seed=seed)
