@@ -1,11 +1,13 @@
 """Env throughput: boat-steps per second at several batch sizes, both motion models.
 
-    python benchmarks/bench_env.py [--threads 2] [--batches 1 64 1024 4096]
+    python benchmarks/bench_env.py [--threads 2] [--batches 1 64 1024 4096] [--compiled-step]
 
-16 rays, 20 rectangles per map (one random map per boat). Two figures per row:
-``sim`` is the physics + sensing + reward (``USVEnv._step``) alone; ``torchrl`` is a full
-``TransformedEnv.step_and_maybe_reset`` with the observation, step-counter, init and reward-sum
-transforms, as a collector runs it. Prints a table and writes outputs/benchmarks/env.json.
+16 rays, 20 rectangles per map (one random map per boat), random actions. Three figures per row:
+``sim`` is the physics + sensing + reward (``USVEnv._step``) alone; ``env`` is the TorchRL
+``USVEnv.step_and_maybe_reset`` (spec handling and the partial resets of boats that reached
+their goal included); ``torchrl`` is ``TransformedEnv.step_and_maybe_reset`` with the
+observation, step-counter, init and reward-sum transforms, as a collector runs it.
+Prints a table and writes outputs/benchmarks/env.json.
 """
 
 from __future__ import annotations
@@ -56,15 +58,21 @@ def bench(model: str, batch: int, maps, compiled: bool, compiled_step: bool) -> 
         base_td["action"] = actions[state["i"]]
         base._step(base_td)
 
-    def torchrl_step():
-        state["i"] = (state["i"] + 1) % 64
-        state["td"]["action"] = actions[state["i"]]
-        _, state["td"] = env.step_and_maybe_reset(state["td"])
+    def stepper(stepped_env):
+        state = {"i": 0, "td": stepped_env.reset()}
+
+        def one_step():
+            state["i"] = (state["i"] + 1) % 64
+            state["td"]["action"] = actions[state["i"]]
+            _, state["td"] = stepped_env.step_and_maybe_reset(state["td"])
+
+        return one_step
 
     min_time = 0.5 if model == "fossen3dof" else 1.0
     return {
         "sim_steps_per_s": steps_per_second(sim_step, batch, min_time),
-        "torchrl_steps_per_s": steps_per_second(torchrl_step, batch, min_time),
+        "env_steps_per_s": steps_per_second(stepper(base), batch, min_time),
+        "torchrl_steps_per_s": steps_per_second(stepper(env), batch, min_time),
     }
 
 
@@ -82,14 +90,15 @@ def main() -> None:
     cfg = compose(["map=random", "map.random.n_obstacles=[20,20]"])
     maps = map_pool(cfg.map, 256, seed=0)
     rows = []
-    print(f"{'model':<11} {'batch':>6} {'sim steps/s':>14} {'torchrl steps/s':>16}")
+    header = ("model", "batch", "sim steps/s", "env steps/s", "torchrl steps/s")
+    print("{:<11} {:>6} {:>14} {:>14} {:>16}".format(*header))
     for model in args.models:
         for batch in args.batches:
             result = bench(model, batch, maps, args.compiled, args.compiled_step)
             rows.append({"model": model, "batch": batch, **result})
             print(
                 f"{model:<11} {batch:>6} {result['sim_steps_per_s']:>14,.0f} "
-                f"{result['torchrl_steps_per_s']:>16,.0f}"
+                f"{result['env_steps_per_s']:>14,.0f} {result['torchrl_steps_per_s']:>16,.0f}"
             )
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
