@@ -80,7 +80,8 @@ def check_no_macro_reward(cfg: DictConfig, default: DictConfig) -> None:
 def check_paper_reward(cfg: DictConfig, default: DictConfig) -> None:
     assert default.reward.name == "shaped"
     assert cfg.reward.name == "paper" and cfg.reward.distance_mode == "sign"
-    assert (cfg.reward.yaw_offset, cfg.reward.steering_offset, cfg.reward.step) == (0.0, 0.0, 0.0)
+    offsets = (cfg.reward.yaw_offset, cfg.reward.steering_offset, cfg.reward.step, cfg.reward.turn)
+    assert offsets == (0.0, 0.0, 0.0, 0.0)
 
 
 CLAIMS: dict[str, Callable[[DictConfig, DictConfig], None]] = {

@@ -28,6 +28,7 @@ PAPER_REWARD = RewardConfig(
     steering=1.0,
     steering_offset=0.0,
     step=0.0,
+    turn=0.0,
 )
 
 
@@ -99,6 +100,7 @@ def test_reward_terms_by_hand_paper():
     assert terms["distance"].item() == 1.0  # got closer
     assert terms["yaw"].item() == pytest.approx(math.cos(alpha), abs=1e-5)
     assert terms["steering"].item() == pytest.approx(math.cos(psi), abs=1e-6)
+    assert terms["turn"].item() == 0.0  # not in the paper
     total = 1.0 + math.cos(alpha) + math.cos(psi)
     assert out["reward"].item() == pytest.approx(total, abs=1e-5)
     assert out["position"][0].tolist() == pytest.approx([x, y], abs=1e-4)
@@ -121,6 +123,18 @@ def test_reward_terms_by_hand_shaped():
     assert terms["yaw"].item() == pytest.approx(cfg.yaw * (math.cos(alpha) - 1), abs=1e-5)
     assert terms["steering"].item() == pytest.approx(cfg.steering * (math.cos(psi) - 1), abs=1e-6)
     assert terms["step"].item() == pytest.approx(cfg.step)
+
+
+@pytest.mark.parametrize(("steer", "turning"), [(-1.0, True), (0.34, True), (0.33, False)])
+def test_turn_term_charges_turning_steps_only(steer, turning):
+    """The turn cost applies when |dpsi| = |steer| * 30 deg reaches the 10 deg threshold."""
+    cfg = RewardConfig(turn=-0.7)
+    m = open_map(start=(50.0, 50.0), goal=(250.0, 150.0), heading_deg=0.0)
+    out = step(USVEnv([m], EnvConfig(), cfg), steer=steer)
+    assert out["reward_terms", "turn"].item() == pytest.approx(-0.7 if turning else 0.0)
+    total = sum(out["reward_terms", term].item() for term in out["reward_terms"].keys())
+    assert out["reward"].item() == pytest.approx(total, abs=1e-5)
+    assert out["turns"].item() == int(turning)
 
 
 def test_circling_does_not_pay_under_shaped_reward_but_does_under_paper():

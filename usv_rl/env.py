@@ -103,6 +103,7 @@ def make_step_functions(
         reached = (
             segment_point_distance(position, new_position, goal) <= env_cfg.goal_radius_cells
         ) & ~collided
+        turning = heading_change.abs() >= turn_threshold_rad
         to_goal = goal - new_position
         yaw_to_goal = wrap_angle(torch.atan2(to_goal[:, 1], to_goal[:, 0]) - new_heading)
         terms = reward_terms(
@@ -113,10 +114,10 @@ def make_step_functions(
             distance_after=to_goal.norm(dim=-1),
             yaw_to_goal=yaw_to_goal,
             heading_change=heading_change,
+            turning=turning,
             step_cells=step_cells,
         )
         # Turns: consecutive turning steps in one direction count as one turn.
-        turning = heading_change.abs() >= turn_threshold_rad
         direction = torch.where(turning, torch.sign(heading_change), torch.zeros_like(x1))
         new_turn = turning & (direction != last_turn_direction)
         terminated = reached | collided if terminate_on_collision else reached

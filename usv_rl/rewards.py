@@ -10,6 +10,9 @@ Each term is returned on its own so that logs can show what drove learning:
 - ``yaw``: ``yaw * (cos(alpha) - yaw_offset)``, alpha the yaw angle to the goal after the step.
 - ``steering``: ``steering * (cos(dpsi) - steering_offset)``, dpsi the heading change this step.
 - ``step``: a constant ``step`` every step (a cost when negative).
+- ``turn``: ``turn`` on every turning step, one whose |dpsi| reaches ``env.turn_threshold_deg``
+  (the steps the turn count is made of); a cost when negative. Not in the paper (weight 0 there):
+  steering below the threshold stays free, so a boat can still bend its path in gentle arcs.
 
 With the paper's offsets of 0 the steering term is never below cos(30 deg) ~ 0.87, so a boat
 that circles earns about +0.9 a step; offsets of 1 make both angle terms penalties only.
@@ -21,7 +24,7 @@ from dataclasses import dataclass
 
 import torch
 
-REWARD_TERMS: tuple[str, ...] = ("goal", "collision", "distance", "yaw", "steering", "step")
+REWARD_TERMS: tuple[str, ...] = ("goal", "collision", "distance", "yaw", "steering", "step", "turn")
 
 
 @dataclass
@@ -38,6 +41,7 @@ class RewardConfig:
     steering: float = 2.0
     steering_offset: float = 1.0
     step: float = -0.05
+    turn: float = 0.0
 
 
 def reward_terms(
@@ -49,6 +53,7 @@ def reward_terms(
     distance_after: torch.Tensor,
     yaw_to_goal: torch.Tensor,
     heading_change: torch.Tensor,
+    turning: torch.Tensor,
     step_cells: float,
 ) -> dict[str, torch.Tensor]:
     """Each weighted reward term, shape [N]; the reward is their sum."""
@@ -64,4 +69,5 @@ def reward_terms(
         "yaw": cfg.yaw * (torch.cos(yaw_to_goal) - cfg.yaw_offset),
         "steering": cfg.steering * (torch.cos(heading_change) - cfg.steering_offset),
         "step": torch.full_like(distance_after, cfg.step),
+        "turn": cfg.turn * turning.to(dtype),
     }

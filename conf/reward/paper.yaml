@@ -14,3 +14,4 @@ yaw_offset: 0.0
 steering: 1.0
 steering_offset: 0.0
 step: 0.0
+turn: 0.0

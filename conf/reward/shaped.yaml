@@ -15,3 +15,4 @@ yaw_offset: 1.0
 steering: 2.0
 steering_offset: 1.0
 step: -0.05
+turn: 0.0
