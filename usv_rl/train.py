@@ -59,6 +59,17 @@ def _raise_keyboard_interrupt(signum, frame):  # SIGTERM -> same path as Ctrl-C
     raise KeyboardInterrupt(f"signal {signum}")
 
 
+def greedy_line(record: dict[str, Any], frames: int) -> str:
+    """One line for a greedy check: success rate, mean path length and turns."""
+    path, turns = record["path_length_m"], record["turns"]
+    path_text = "-" if path is None else f"{path:.0f} m"
+    turns_text = "-" if turns is None else f"{turns:.1f}"
+    return (
+        f"greedy check at {frames} frames: success {record['success_rate']:.2f}, "
+        f"path {path_text}, turns {turns_text}"
+    )
+
+
 def train(cfg: DictConfig) -> dict[str, Any]:
     """Train ``cfg.algo`` on ``cfg.map``.
 
@@ -183,6 +194,7 @@ def train(cfg: DictConfig) -> dict[str, Any]:
                     cfg, agent.greedy_policy, cfg.algo.name, training_map_only=True
                 )
                 (record,) = greedy.values()
+                bar.write(greedy_line(record, counters["frames"]))
                 logger.log_metrics(
                     {f"greedy/{k}": v for k, v in record.items() if isinstance(v, int | float)},
                     step=counters["frames"],
