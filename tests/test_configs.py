@@ -84,7 +84,14 @@ def check_paper_reward(cfg: DictConfig, default: DictConfig) -> None:
     assert offsets == (0.0, 0.0, 0.0, 0.0)
 
 
+def check_few_turns(cfg: DictConfig, default: DictConfig) -> None:
+    assert default.reward.turn == 0.0
+    assert cfg.reward.name == default.reward.name and cfg.reward.turn < 0
+    assert cfg.budget.total_frames > default.budget.total_frames
+
+
 CLAIMS: dict[str, Callable[[DictConfig, DictConfig], None]] = {
+    "few_turns": check_few_turns,
     "dynamic_disturbed": check_dynamic_disturbed,
     "cluttered_generalisation": check_cluttered_generalisation,
     "no_macro_reward": check_no_macro_reward,
