@@ -80,8 +80,15 @@ def check_no_macro_reward(cfg: DictConfig, default: DictConfig) -> None:
 def check_paper_reward(cfg: DictConfig, default: DictConfig) -> None:
     assert default.reward.name == "shaped"
     assert cfg.reward.name == "paper" and cfg.reward.distance_mode == "sign"
-    offsets = (cfg.reward.yaw_offset, cfg.reward.steering_offset, cfg.reward.step, cfg.reward.turn)
-    assert offsets == (0.0, 0.0, 0.0, 0.0)
+    reward = cfg.reward
+    offsets = (
+        reward.yaw_offset,
+        reward.steering_offset,
+        reward.step,
+        reward.turn,
+        reward.turn_start,
+    )
+    assert offsets == (0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 def check_few_turns(cfg: DictConfig, default: DictConfig) -> None:

@@ -29,6 +29,7 @@ PAPER_REWARD = RewardConfig(
     steering_offset=0.0,
     step=0.0,
     turn=0.0,
+    turn_start=0.0,
 )
 
 
@@ -132,9 +133,30 @@ def test_turn_term_charges_turning_steps_only(steer, turning):
     m = open_map(start=(50.0, 50.0), goal=(250.0, 150.0), heading_deg=0.0)
     out = step(USVEnv([m], EnvConfig(), cfg), steer=steer)
     assert out["reward_terms", "turn"].item() == pytest.approx(-0.7 if turning else 0.0)
-    total = sum(out["reward_terms", term].item() for term in out["reward_terms"].keys())
+    terms = out["reward_terms"]
+    total = sum(terms[term].item() for term in terms.keys())  # noqa: SIM118 (td iterates rows)
     assert out["reward"].item() == pytest.approx(total, abs=1e-5)
     assert out["turns"].item() == int(turning)
+
+
+def test_turn_start_term_charges_once_per_counted_turn():
+    """Steering +30, +30, -30, 0, +6, +30 deg: turns start at steps 1, 3 and 6 only; the
+    observation's turn_direction reads the previous step's turning sign."""
+    observation = "env.observation=[position,yaw_to_goal,ranges,turn_direction]"
+    cfg = compose([observation, "reward.turn_start=-3.0"])
+    m = open_map(start=(160.0, 160.0), goal=(300.0, 300.0), heading_deg=0.0)
+    env = make_env(cfg, maps=[m])
+    td = env.reset()
+    assert td["observation"].shape == (1, 20) and td["observation"][0, -1].item() == 0.0
+    charges, directions = [], []
+    for steer in (1.0, 1.0, -1.0, 0.0, 0.2, 1.0):
+        td["action"] = torch.tensor([[steer, 1.0]])
+        td = env.step(td)["next"]
+        charges.append(td["reward_terms", "turn_start"].item())
+        directions.append(td["observation"][0, -1].item())
+    assert charges == [-3.0, 0.0, -3.0, 0.0, 0.0, -3.0]
+    assert directions == [1.0, 1.0, -1.0, 0.0, 0.0, 1.0]
+    assert td["turns"].item() == 3
 
 
 def test_circling_does_not_pay_under_shaped_reward_but_does_under_paper():

@@ -103,7 +103,10 @@ def make_step_functions(
         reached = (
             segment_point_distance(position, new_position, goal) <= env_cfg.goal_radius_cells
         ) & ~collided
+        # Turns: consecutive turning steps in one direction count as one turn.
         turning = heading_change.abs() >= turn_threshold_rad
+        direction = torch.where(turning, torch.sign(heading_change), torch.zeros_like(x1))
+        new_turn = turning & (direction != last_turn_direction)
         to_goal = goal - new_position
         yaw_to_goal = wrap_angle(torch.atan2(to_goal[:, 1], to_goal[:, 0]) - new_heading)
         terms = reward_terms(
@@ -115,11 +118,9 @@ def make_step_functions(
             yaw_to_goal=yaw_to_goal,
             heading_change=heading_change,
             turning=turning,
+            new_turn=new_turn,
             step_cells=step_cells,
         )
-        # Turns: consecutive turning steps in one direction count as one turn.
-        direction = torch.where(turning, torch.sign(heading_change), torch.zeros_like(x1))
-        new_turn = turning & (direction != last_turn_direction)
         terminated = reached | collided if terminate_on_collision else reached
         return {
             "x": x1,
@@ -261,6 +262,7 @@ class USVEnv(EnvBase):
             turns=Unbounded(shape=(n,), **i64),
             collisions=Unbounded(shape=(n,), **i64),
             success=Unbounded(shape=(n,), dtype=torch.bool, device=self.device),
+            turn_direction=Bounded(low=-1.0, high=1.0, shape=(n,), **f32),
             reward_terms=Composite(
                 {term: Unbounded(shape=(n,), **f32) for term in REWARD_TERMS}, shape=(n,)
             ),
@@ -314,6 +316,7 @@ class USVEnv(EnvBase):
             "turns": self._turns.clone(),
             "collisions": self._collisions.clone(),
             "success": self._success.clone(),
+            "turn_direction": self._turn_direction.clone(),
             "reward_terms": terms,
         }
 

@@ -13,6 +13,10 @@ Each term is returned on its own so that logs can show what drove learning:
 - ``turn``: ``turn`` on every turning step, one whose |dpsi| reaches ``env.turn_threshold_deg``
   (the steps the turn count is made of); a cost when negative. Not in the paper (weight 0 there):
   steering below the threshold stays free, so a boat can still bend its path in gentle arcs.
+- ``turn_start``: ``turn_start`` on every step that starts a new turn (a turning step whose
+  direction differs from the previous step's turn), i.e. once per counted turn. The previous
+  step's turn direction is the raw key ``turn_direction``; the observation component of that
+  name makes this term Markov for the agent.
 
 With the paper's offsets of 0 the steering term is never below cos(30 deg) ~ 0.87, so a boat
 that circles earns about +0.9 a step; offsets of 1 make both angle terms penalties only.
@@ -24,7 +28,16 @@ from dataclasses import dataclass
 
 import torch
 
-REWARD_TERMS: tuple[str, ...] = ("goal", "collision", "distance", "yaw", "steering", "step", "turn")
+REWARD_TERMS: tuple[str, ...] = (
+    "goal",
+    "collision",
+    "distance",
+    "yaw",
+    "steering",
+    "step",
+    "turn",
+    "turn_start",
+)
 
 
 @dataclass
@@ -42,6 +55,7 @@ class RewardConfig:
     steering_offset: float = 1.0
     step: float = -0.05
     turn: float = 0.0
+    turn_start: float = 0.0
 
 
 def reward_terms(
@@ -54,6 +68,7 @@ def reward_terms(
     yaw_to_goal: torch.Tensor,
     heading_change: torch.Tensor,
     turning: torch.Tensor,
+    new_turn: torch.Tensor,
     step_cells: float,
 ) -> dict[str, torch.Tensor]:
     """Each weighted reward term, shape [N]; the reward is their sum."""
@@ -70,4 +85,5 @@ def reward_terms(
         "steering": cfg.steering * (torch.cos(heading_change) - cfg.steering_offset),
         "step": torch.full_like(distance_after, cfg.step),
         "turn": cfg.turn * turning.to(dtype),
+        "turn_start": cfg.turn_start * new_turn.to(dtype),
     }

@@ -13,7 +13,9 @@ ranges           16    each beam's range / max_range, beam j at psi + 2 pi j / 1
 ===============  ====  ==============================================================
 
 Config-only variants may add ``distance_to_goal`` (1: distance / map diagonal),
-``heading`` (2: cos psi, sin psi) and ``velocity`` (3: u, v over ``velocity_scale_mps``, r).
+``heading`` (2: cos psi, sin psi), ``velocity`` (3: u, v over ``velocity_scale_mps``, r) and
+``turn_direction`` (1: the sign of the last step's heading change if it was a turning step,
+else 0; what the ``turn_start`` reward term depends on).
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ from torchrl.envs.transforms.utils import _set_missing_tolerance
 
 from usv_rl.errors import UsvConfigError
 
-RAW_KEYS = ("position", "heading", "goal", "ranges", "nu")
+RAW_KEYS = ("position", "heading", "goal", "ranges", "nu", "turn_direction")
 
 
 def observation_size(components: Sequence[str], n_rays: int) -> int:
@@ -41,6 +43,7 @@ def observation_size(components: Sequence[str], n_rays: int) -> int:
         "distance_to_goal": 1,
         "heading": 2,
         "velocity": 3,
+        "turn_direction": 1,
     }
     for name in components:
         if name not in sizes:
@@ -77,7 +80,8 @@ class USVObservation(Transform):
 
     def _features(self, td: TensorDictBase) -> torch.Tensor:
         nu = td["nu"] if "velocity" in self.components else None
-        return self._compute(td["position"], td["heading"], td["goal"], td["ranges"], nu)
+        turn = td["turn_direction"] if "turn_direction" in self.components else None
+        return self._compute(td["position"], td["heading"], td["goal"], td["ranges"], nu, turn)
 
     def _vector(
         self,
@@ -86,6 +90,7 @@ class USVObservation(Transform):
         goal: torch.Tensor,
         ranges: torch.Tensor,
         nu: torch.Tensor | None,
+        turn_direction: torch.Tensor | None = None,
     ) -> torch.Tensor:
         """The observation [..., D] from the raw keys, as a pure function of tensors."""
         to_goal = goal - position
@@ -106,6 +111,8 @@ class USVObservation(Transform):
             elif name == "velocity":
                 scale = nu.new_tensor([self.velocity_scale_mps, self.velocity_scale_mps, 1.0])
                 parts.append(nu / scale)
+            elif name == "turn_direction":
+                parts.append(turn_direction[..., None])
         return torch.cat(parts, dim=-1).to(torch.float32)
 
     def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:

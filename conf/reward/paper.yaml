@@ -15,3 +15,4 @@ steering: 1.0
 steering_offset: 0.0
 step: 0.0
 turn: 0.0
+turn_start: 0.0

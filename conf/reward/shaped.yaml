@@ -16,3 +16,4 @@ steering: 2.0
 steering_offset: 1.0
 step: -0.05
 turn: 0.0
+turn_start: 0.0
