@@ -97,7 +97,15 @@ def check_few_turns(cfg: DictConfig, default: DictConfig) -> None:
     assert cfg.budget.total_frames > default.budget.total_frames
 
 
+def check_turn_aware(cfg: DictConfig, default: DictConfig) -> None:
+    assert default.reward.turn_start == 0.0 and "turn_direction" not in default.env.observation
+    assert cfg.reward.name == default.reward.name and cfg.reward.turn_start < 0
+    assert list(cfg.env.observation) == [*default.env.observation, "turn_direction"]
+    assert cfg.budget.total_frames > default.budget.total_frames
+
+
 CLAIMS: dict[str, Callable[[DictConfig, DictConfig], None]] = {
+    "turn_aware": check_turn_aware,
     "few_turns": check_few_turns,
     "dynamic_disturbed": check_dynamic_disturbed,
     "cluttered_generalisation": check_cluttered_generalisation,
