@@ -79,11 +79,12 @@ def make_step_functions(
     ``outcome`` takes a move already made (the 3-DOF model) and finds collision, goal, reward
     terms, turns, the updated episode counters and the new heading's ray lines;
     ``kinematic_outcome`` makes the paper's kinematic move first, then does the same; ``sense``
-    casts the rays from the final positions. Positions come as separate x and y rows [N]
-    (contiguous), rectangles as :func:`usv_rl.geometry.rects_by_side` sides, so that they
-    compile (``env.compiled_step``) to loops that vectorise over boats. Moving and sensing are
-    two graphs on purpose: the ray kernel must read the lines and positions as finished buffers;
-    fused into one graph, inductor would recompute them inside its loop over rectangles.
+    casts the rays from the final positions (the eager blocked kernel, or compiled with a
+    fallback to it). Positions come as separate x and y rows [N] (contiguous), rectangles as
+    :func:`usv_rl.geometry.rects_by_side` sides, so that they compile (``env.compiled_step``)
+    to loops that vectorise over boats. Moving and sensing are two graphs on purpose: the ray
+    kernel must read the lines and positions as finished buffers; fused into one graph,
+    inductor would recompute them inside its loop over rectangles.
     """
     block = env_cfg.collision == "block"
     terminate_on_collision = env_cfg.collision == "terminate"
@@ -148,10 +149,13 @@ def make_step_functions(
         x1, y1 = new_position[:, 0], new_position[:, 1]
         return outcome(x0, y0, x1, y1, new_heading, heading_change, travelled_m, *rest)
 
-    def sense(x, y, lines, sides, blocked: bool = False):
-        return ranges_from_lines(
-            x, y, *lines, sides, width, height, n_rays % 2 == 0, max_range, blocked=blocked
-        )
+    def sense(x, y, lines, sides, compiled: bool = False):
+        args = (x, y, *lines, sides, width, height, n_rays % 2 == 0, max_range)
+        if compiled:
+            ranges = ranges_from_lines_compiled(*args)
+            if ranges is not None:  # None: compiling failed, use the eager kernel
+                return ranges
+        return ranges_from_lines(*args, blocked=True)
 
     return outcome, kinematic_outcome, sense
 
@@ -292,15 +296,8 @@ class USVEnv(EnvBase):
 
     def _ranges(self, x: torch.Tensor, y: torch.Tensor, lines: tuple) -> torch.Tensor:
         """Ranges [N, n_rays] from positions as x, y rows [N] and the heading's ray lines."""
-        cfg = self.env_cfg
-        if cfg.compiled_sensor or cfg.compiled_step:
-            ranges = ranges_from_lines_compiled(
-                x, y, *lines, self._sides, *map(float, self.map_size_cells),
-                cfg.n_rays % 2 == 0, float(cfg.max_range_cells),
-            )  # fmt: skip
-            if ranges is not None:
-                return ranges
-        return self._sense(x, y, lines, self._sides, blocked=True)
+        compiled = self.env_cfg.compiled_sensor or self.env_cfg.compiled_step
+        return self._sense(x, y, lines, self._sides, compiled=compiled)
 
     def _observation(
         self, terms: dict[str, torch.Tensor], ranges: torch.Tensor
@@ -377,7 +374,7 @@ class USVEnv(EnvBase):
         if partial:
             x, y = self._xy[0][index], self._xy[1][index]
             lines = ray_lines(self._heading[index], self.env_cfg.n_rays)
-            fresh = self._sense(x, y, lines, self._sides[..., index], blocked=True)
+            fresh = self._sense(x, y, lines, self._sides[..., index])
             ranges = self._ranges_now.index_copy(0, index, fresh)
         else:
             ranges = self._ranges(*self._xy, ray_lines(self._heading, self.env_cfg.n_rays))
