@@ -26,7 +26,7 @@ from tensordict.nn import TensorDictModuleBase
 
 import usv_rl  # noqa: F401  (registers usv_rl/USV-v0)
 from usv_rl import compose
-from usv_rl.evaluation import evaluate_policy_sets, is_solved, shortest_length_m
+from usv_rl.evaluation import greedy_check, is_solved, shortest_length_m
 
 
 class SB3Policy(TensorDictModuleBase):
@@ -59,9 +59,7 @@ class SolvedCheck(BaseCallback):
     def _on_step(self) -> bool:
         elapsed = time.perf_counter() - self.start
         if self.num_timesteps % self.every == 0:
-            (record,) = evaluate_policy_sets(
-                self.cfg, SB3Policy(self.model), "sb3_ddpg", training_map_only=True
-            ).values()
+            record = greedy_check(self.cfg, SB3Policy(self.model), "sb3_ddpg")
             record = {"steps": self.num_timesteps, "wall_s": round(elapsed, 1), **record}
             self.checks.append(record)
             print(json.dumps(record))

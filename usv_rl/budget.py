@@ -17,6 +17,7 @@ class BudgetConfig:
     eval_maps: int = 20  # held-out random maps, one greedy episode each (0: skip)
     eval_map_seed: int = 10_000  # seed of the held-out maps; training pools use map.seed
     eval_every: int = 0  # iterations between greedy checks on the training map (0: never)
+    check_seed_offset: int = 100_000  # checks draw their jittered starts from seed + this
     stop_when_solved: bool = False  # stop at the first greedy check that meets the target:
     solved_success_rate: float = 0.95  # ... at least this success rate,
     solved_path_ratio: float = 1.10  # ... mean path within this factor of the shortest path,

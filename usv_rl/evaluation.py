@@ -153,8 +153,11 @@ def evaluate_policy_sets(
     run_dir: str | Path | None = None,
     *,
     training_map_only: bool = False,
+    seed: int | None = None,
 ) -> dict[str, dict[str, Any]]:
-    """Greedy records for every evaluation set; writes trajectory pictures into ``run_dir``."""
+    """Greedy records for every evaluation set; writes trajectory pictures into ``run_dir``.
+
+    ``seed`` (default ``cfg.seed``) draws the jittered starts."""
     from usv_rl import make_env
     from usv_rl.plots import plot_paths, save_png
 
@@ -162,7 +165,9 @@ def evaluate_policy_sets(
     for set_name, (maps, set_cfg) in evaluation_sets(cfg).items():
         if training_map_only and set_name == "held_out":
             continue
-        env = make_env(set_cfg, batch_size=len(maps), maps=maps, seed=cfg.seed)
+        env = make_env(
+            set_cfg, batch_size=len(maps), maps=maps, seed=cfg.seed if seed is None else seed
+        )
         per_boat = run_episodes(env, policy)
         records[set_name] = summarize(per_boat, algorithm=algorithm, map_name=set_name)
         if run_dir is not None:
@@ -174,6 +179,20 @@ def evaluate_policy_sets(
             )
             save_png(fig, Path(run_dir) / picture)
     return records
+
+
+def greedy_check(cfg: Any, policy: Callable, algorithm: str) -> dict[str, Any]:
+    """A greedy check during training: the training map only, with jittered starts drawn from
+    ``seed + budget.check_seed_offset``, so that a check that stops training is never the same
+    set of episodes as the final evaluation."""
+    (record,) = evaluate_policy_sets(
+        cfg,
+        policy,
+        algorithm,
+        training_map_only=True,
+        seed=cfg.seed + cfg.budget.check_seed_offset,
+    ).values()
+    return record
 
 
 def evaluate_agent_sets(cfg: Any, agent: Any, run_dir: str | Path | None = None) -> dict:

@@ -31,7 +31,7 @@ from usv_rl.config import CONF_DIR, register_configs
 from usv_rl.errors import check_overrides, exit_on_user_error, run_cli
 from usv_rl.evaluation import (
     evaluate_agent_sets,
-    evaluate_policy_sets,
+    greedy_check,
     is_solved,
     shortest_length_m,
 )
@@ -190,10 +190,7 @@ def train(cfg: DictConfig) -> dict[str, Any]:
                 ret=f"{np.mean(recent_return) if recent_return else 0:.1f}",
             )
             if budget.eval_every and counters["iteration"] % budget.eval_every == 0:
-                greedy = evaluate_policy_sets(
-                    cfg, agent.greedy_policy, cfg.algo.name, training_map_only=True
-                )
-                (record,) = greedy.values()
+                record = greedy_check(cfg, agent.greedy_policy, cfg.algo.name)
                 bar.write(greedy_line(record, counters["frames"]))
                 logger.log_metrics(
                     {f"greedy/{k}": v for k, v in record.items() if isinstance(v, int | float)},
