@@ -57,6 +57,8 @@ def make_batch_collector(cfg: Any, env: Any, policy: Any, *, total_frames: int =
         raise UsvConfigError(
             f"algo.num_envs: {cfg.num_envs} but the env has batch_size {tuple(env.batch_size)}"
         )
+    if total_frames > 0:  # whole batches, as the collector would collect anyway (without a warning)
+        total_frames = -(-total_frames // cfg.frames_per_batch) * cfg.frames_per_batch
     return Collector(
         env,
         policy,
