@@ -65,6 +65,7 @@ def check_dynamic_disturbed(cfg: DictConfig, default: DictConfig) -> None:
 def check_cluttered_generalisation(cfg: DictConfig, default: DictConfig) -> None:
     assert default.map.source != "random"
     assert cfg.map.source == "random" and cfg.map.resample == "per_episode"
+    assert default.budget.stop_when_solved and not cfg.budget.stop_when_solved
     assert cfg.budget.eval_maps > 0 and cfg.budget.eval_map_seed != cfg.map.seed
     train = {m.obstacles for m in map_pool(cfg.map, 8, cfg.map.seed)}
     held_out = {m.obstacles for m in map_pool(cfg.map, 8, cfg.budget.eval_map_seed)}
@@ -92,16 +93,15 @@ def check_paper_reward(cfg: DictConfig, default: DictConfig) -> None:
 
 
 def check_few_turns(cfg: DictConfig, default: DictConfig) -> None:
-    assert default.reward.turn == 0.0
-    assert cfg.reward.name == default.reward.name and cfg.reward.turn < 0
-    assert cfg.budget.total_frames > default.budget.total_frames
+    assert (default.reward.turn, default.reward.turn_start) == (0.0, -3.0)
+    assert cfg.reward.name == default.reward.name
+    assert cfg.reward.turn < 0 and cfg.reward.turn_start == 0.0
 
 
 def check_turn_aware(cfg: DictConfig, default: DictConfig) -> None:
-    assert default.reward.turn_start == 0.0 and "turn_direction" not in default.env.observation
-    assert cfg.reward.name == default.reward.name and cfg.reward.turn_start < 0
+    assert default.reward.turn_start < 0 and "turn_direction" not in default.env.observation
+    assert cfg.reward == default.reward
     assert list(cfg.env.observation) == [*default.env.observation, "turn_direction"]
-    assert cfg.budget.total_frames > default.budget.total_frames
 
 
 CLAIMS: dict[str, Callable[[DictConfig, DictConfig], None]] = {

@@ -4,6 +4,7 @@ defaults:
   - _self_
 
 name: default
-total_frames: 60000
-eval_every: 10  # greedy checks on the training map, logged as greedy/*
+total_frames: 100000  # at most; training stops at the first greedy check meeting the target
+eval_every: 5  # greedy checks on the training map (their own jittered starts), logged as greedy/*
+stop_when_solved: true
 checkpoint_every: 25

@@ -11,5 +11,6 @@ map:
   seed: 0
 
 budget:
+  stop_when_solved: false  # the path and turn target is the paper map's; train the whole budget
   eval_maps: 50
   eval_map_seed: 10000

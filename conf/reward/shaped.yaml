@@ -1,6 +1,7 @@
 # The default: the paper's terms made unfarmable. Potential-based distance shaping telescopes
 # to (d_start - d_end) / step over an episode; the angle terms are cos - 1 <= 0 (penalties only);
-# a small cost per step makes a shorter path strictly better.
+# a small cost per step makes a shorter path strictly better; a cost on each turn start (once per
+# counted turn, |dpsi| >= env.turn_threshold_deg) buys the paper's few turns.
 defaults:
   - schema
   - _self_
@@ -16,4 +17,4 @@ steering: 2.0
 steering_offset: 1.0
 step: -0.05
 turn: 0.0
-turn_start: 0.0
+turn_start: -3.0
