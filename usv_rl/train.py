@@ -25,7 +25,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from tqdm.auto import tqdm
 
-from usv_rl.algos import make_agent
+from usv_rl.algos import make_agent, whole_batches
 from usv_rl.checkpoint import CHECKPOINT_TAG, find_checkpoint, load_checkpoint, save_checkpoint
 from usv_rl.config import CONF_DIR, register_configs
 from usv_rl.errors import check_overrides, exit_on_user_error, run_cli
@@ -152,7 +152,8 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     recent_success: deque[float] = deque(maxlen=100)
     recent_return: deque[float] = deque(maxlen=100)
     previous = signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
-    bar = tqdm(total=budget.total_frames, initial=counters["frames"], unit="frame", smoothing=0.1)
+    total_frames = whole_batches(budget.total_frames, cfg.algo.frames_per_batch)
+    bar = tqdm(total=total_frames, initial=counters["frames"], unit="frame", smoothing=0.1)
     status = "FINISHED"
     shortest_m = shortest_length_m(cfg) if budget.eval_every else None
     start_time = time.perf_counter()

@@ -44,6 +44,11 @@ def make_agent(cfg_algo: DictConfig | Any, env: Any) -> Any:
     raise UsvConfigError(f"algo.name: {cfg.name!r} is not one of {', '.join(ALGORITHMS)}")
 
 
+def whole_batches(frames: int, frames_per_batch: int) -> int:
+    """``frames`` rounded up to a whole number of collector batches."""
+    return -(-frames // frames_per_batch) * frames_per_batch
+
+
 def make_batch_collector(cfg: Any, env: Any, policy: Any, *, total_frames: int = -1) -> Any:
     """The unified TorchRL ``Collector`` both algorithms use: ``[num_envs, T]`` batches.
 
@@ -58,7 +63,7 @@ def make_batch_collector(cfg: Any, env: Any, policy: Any, *, total_frames: int =
             f"algo.num_envs: {cfg.num_envs} but the env has batch_size {tuple(env.batch_size)}"
         )
     if total_frames > 0:  # whole batches, as the collector would collect anyway (without a warning)
-        total_frames = -(-total_frames // cfg.frames_per_batch) * cfg.frames_per_batch
+        total_frames = whole_batches(total_frames, cfg.frames_per_batch)
     return Collector(
         env,
         policy,
