@@ -129,7 +129,8 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     config_path.write_text(OmegaConf.to_yaml(cfg, resolve=True))
     logger.log_artifact(config_path)
 
-    remaining = max(budget.total_frames - counters["frames"], 0)
+    total_frames = whole_batches(budget.total_frames, cfg.algo.frames_per_batch)
+    remaining = max(total_frames - counters["frames"], 0)
     collector = agent.make_collector(
         env,
         total_frames=remaining,
@@ -152,7 +153,6 @@ def train(cfg: DictConfig) -> dict[str, Any]:
     recent_success: deque[float] = deque(maxlen=100)
     recent_return: deque[float] = deque(maxlen=100)
     previous = signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
-    total_frames = whole_batches(budget.total_frames, cfg.algo.frames_per_batch)
     bar = tqdm(total=total_frames, initial=counters["frames"], unit="frame", smoothing=0.1)
     status = "FINISHED"
     shortest_m = shortest_length_m(cfg) if budget.eval_every else None

@@ -45,7 +45,8 @@ def make_agent(cfg_algo: DictConfig | Any, env: Any) -> Any:
 
 
 def whole_batches(frames: int, frames_per_batch: int) -> int:
-    """``frames`` rounded up to a whole number of collector batches."""
+    """``frames`` rounded up to whole collector batches (what the collector collects anyway;
+    asking for exactly that spares its warning)."""
     return -(-frames // frames_per_batch) * frames_per_batch
 
 
@@ -62,8 +63,6 @@ def make_batch_collector(cfg: Any, env: Any, policy: Any, *, total_frames: int =
         raise UsvConfigError(
             f"algo.num_envs: {cfg.num_envs} but the env has batch_size {tuple(env.batch_size)}"
         )
-    if total_frames > 0:  # whole batches, as the collector would collect anyway (without a warning)
-        total_frames = whole_batches(total_frames, cfg.frames_per_batch)
     return Collector(
         env,
         policy,
