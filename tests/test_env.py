@@ -263,8 +263,7 @@ def test_partial_reset_senses_the_new_map_of_each_reset_boat():
         if reset[i]:
             assert torch.allclose(lone["ranges"][0], out["ranges"][i], atol=1e-4)
         base = alone.base_env
-        base._position = out["position"][i : i + 1].clone()
-        base._xy = tuple(base._position.T.contiguous())
+        base._xy = tuple(out["position"][i : i + 1].T.contiguous())
         base._heading = out["heading"][i : i + 1].clone()
         lone["action"] = torch.full((1, 2), -0.4)
         lone_next = alone.step(lone)["next"]

@@ -126,7 +126,6 @@ def make_step_functions(
         return {
             "x": x1,
             "y": y1,
-            "position": new_position,
             "heading": new_heading,
             "collided": collided,
             "terminated": terminated,
@@ -228,8 +227,8 @@ class USVEnv(EnvBase):
         self.map_index = torch.arange(n, device=self.device) % len(self.maps)
         self._sides, self._padding = self._sides_of(self.map_index)
         self._goal = self._pool_goal[self.map_index]
-        self._position = self._pool_start[self.map_index].clone()
-        self._xy = tuple(self._position.T.contiguous())  # x and y rows [N] of the positions
+        # Positions are kept as x and y rows [N] (contiguous): the kernels vectorise over boats.
+        self._xy = tuple(self._pool_start[self.map_index].T.contiguous())
         self._ranges_now: torch.Tensor | None = None  # the last ranges returned
         self._heading = self._pool_heading[self.map_index].clone()
         self._nu = torch.zeros(n, 3, **f32)
@@ -290,6 +289,11 @@ class USVEnv(EnvBase):
         )
 
     # --------------------------------------------------------------- helpers
+    @property
+    def _position(self) -> torch.Tensor:
+        """Positions [N, 2] in cells, from the x and y rows."""
+        return torch.stack(self._xy, -1)
+
     def _sides_of(self, map_index: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Each boat's rectangles side-major [4, K, N] and padding [K, N] (see geometry)."""
         return rects_by_side(self._pool_rects[map_index], self._pool_mask[map_index])
@@ -303,7 +307,7 @@ class USVEnv(EnvBase):
         self, terms: dict[str, torch.Tensor], ranges: torch.Tensor
     ) -> dict[str, torch.Tensor]:
         return {
-            "position": self._position.clone(),
+            "position": self._position,
             "heading": self._heading.clone(),
             "goal": self._goal.clone(),
             "ranges": ranges,
@@ -358,7 +362,7 @@ class USVEnv(EnvBase):
         if self.env_cfg.start_heading_jitter_deg > 0:
             noise = torch.rand(n, generator=self.rng, device=self.device) * 2 - 1
             heading = heading + noise * math.radians(self.env_cfg.start_heading_jitter_deg)
-        self._position = merge(start, self._position)
+        self._xy = tuple(merge(start, self._position).T.contiguous())
         self._heading = merge(wrap_angle(heading), self._heading)
         self._nu = merge(torch.zeros_like(self._nu), self._nu)
         self._time_s = merge(torch.zeros_like(self._time_s), self._time_s)
@@ -370,7 +374,6 @@ class USVEnv(EnvBase):
 
         zeros = torch.zeros(n, dtype=torch.float32, device=self.device)
         terms = TensorDict({term: zeros.clone() for term in REWARD_TERMS}, batch_size=[n])
-        self._xy = tuple(self._position.T.contiguous())
         if partial:
             x, y = self._xy[0][index], self._xy[1][index]
             lines = ray_lines(self._heading[index], self.env_cfg.n_rays)
@@ -388,7 +391,7 @@ class USVEnv(EnvBase):
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         cfg = self.env_cfg
         steer, speed = self._steer_speed(tensordict["action"])
-        x0, y0 = self._xy  # x and y rows of the positions: the kernels vectorise over boats
+        x0, y0 = self._xy
         rest = (
             self._goal, self._sides, self._padding, self._turn_direction,
             self._path_length_m, self._turns, self._collisions, self._success,
@@ -409,7 +412,7 @@ class USVEnv(EnvBase):
                 nu = torch.where(new["collided"][:, None], torch.zeros_like(nu), nu)
             self._nu = nu
         self._xy = (new["x"], new["y"])
-        self._position, self._heading = new["position"], new["heading"]
+        self._heading = new["heading"]
         self._turn_direction = new["turn_direction"]
         self._path_length_m, self._turns = new["path_length_m"], new["turns"]
         self._collisions, self._success = new["collisions"], new["success"]
