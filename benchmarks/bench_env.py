@@ -1,6 +1,7 @@
-"""Env throughput: boat-steps per second at several batch sizes, both motion models.
+"""Env throughput: boat-steps per second at several batch sizes and motion models.
 
     python benchmarks/bench_env.py [--threads 2] [--batches 1 64 1024 4096] [--compiled-step]
+        [--models kinematic fossen3dof disturbed]   # default: kinematic, disturbed 3-DOF
 
 16 rays, 20 rectangles per map (one random map per boat), random actions. Three figures per row:
 ``sim`` is the physics + sensing + reward (``USVEnv._step``) alone; ``env`` is the TorchRL
@@ -21,7 +22,7 @@ from pathlib import Path
 import torch
 
 from usv_rl import compose, make_env
-from usv_rl.maps import map_pool
+from usv_rl.map_config import map_pool
 
 
 def steps_per_second(fn, n_boats: int, min_time_s: float = 1.0) -> float:
@@ -35,10 +36,19 @@ def steps_per_second(fn, n_boats: int, min_time_s: float = 1.0) -> float:
     return calls * n_boats / elapsed
 
 
+# The motion models a row can measure: the paper's kinematic step, the calm 3-DOF model, and the
+# 3-DOF model with waves, current and wind (the paper's dynamic setting).
+MODELS = {
+    "kinematic": ["env=kinematic"],
+    "fossen3dof": ["env=fossen3dof"],
+    "disturbed": ["+experiment=dynamic_disturbed"],
+}
+
+
 def bench(model: str, batch: int, maps, compiled: bool, compiled_step: bool) -> dict[str, float]:
     cfg = compose(
         [
-            f"env={model}",
+            *MODELS[model],
             "map=random",
             "map.resample=fixed",
             f"env.compiled_sensor={compiled}",
@@ -68,7 +78,7 @@ def bench(model: str, batch: int, maps, compiled: bool, compiled_step: bool) -> 
 
         return one_step
 
-    min_time = 0.5 if model == "fossen3dof" else 1.0
+    min_time = 1.0 if model == "kinematic" else 0.5
     return {
         "sim_steps_per_s": steps_per_second(sim_step, batch, min_time),
         "env_steps_per_s": steps_per_second(stepper(base), batch, min_time),
@@ -80,7 +90,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--batches", type=int, nargs="+", default=[1, 64, 1024, 4096])
-    parser.add_argument("--models", nargs="+", default=["kinematic", "fossen3dof"])
+    parser.add_argument(
+        "--models", nargs="+", choices=list(MODELS), default=["kinematic", "disturbed"]
+    )
     parser.add_argument("--compiled", action="store_true", help="env.compiled_sensor=true")
     parser.add_argument("--compiled-step", action="store_true", help="env.compiled_step=true")
     parser.add_argument("--out", default="outputs/benchmarks/env.json")

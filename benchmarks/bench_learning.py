@@ -20,8 +20,8 @@ import numpy as np
 import torch
 
 from usv_rl import compose
-from usv_rl.evaluation import shortest_length_m
-from usv_rl.train import train
+from usv_rl.evaluation import HELD_OUT, train_set_name, training_map_bound_m
+from usv_rl.training import train
 
 
 def main() -> None:
@@ -37,24 +37,22 @@ def main() -> None:
     rows = []
     for seed in args.seeds:
         run_dir = Path(args.out).parent / "learning" / f"{args.tag}-seed{seed}"
-        cfg = compose(
-            [
-                f"seed={seed}",
-                f"budget.total_frames={args.max_frames}",
-                f"budget.eval_every={args.eval_every}",
-                "budget.stop_when_solved=true",
-                "logger=none",
-                f"run_dir={run_dir}",
-                *args.overrides,
-            ]
-        )
+        overrides = [
+            f"seed={seed}",
+            f"budget.total_frames={args.max_frames}",
+            f"budget.eval_every={args.eval_every}",
+            "budget.stop_when_solved=true",
+            "logger=none",
+            *args.overrides,
+        ]
+        cfg = compose(overrides)
         torch.manual_seed(seed)
         start = time.perf_counter()
-        result = train(cfg)
+        result = train(cfg, run_dir, overrides)
         wall_s = time.perf_counter() - start
-        counters = result["counters"]
-        train_set = result["eval"][cfg.map.name or cfg.map.source]
-        held_out = result["eval"].get("held_out", {})
+        counters = result.counters
+        train_set = result.eval[train_set_name(cfg)]
+        held_out = result.eval.get(HELD_OUT, {})
         rows.append(
             {
                 "seed": seed,
@@ -67,7 +65,7 @@ def main() -> None:
                 "path_length_m": train_set["path_length_m"],
                 "turns": train_set["turns"],
                 "held_out_success_rate": held_out.get("success_rate"),
-                "shortest_path_m": shortest_length_m(cfg),
+                "shortest_path_m": training_map_bound_m(cfg),
             }
         )
         print(json.dumps(rows[-1]))

@@ -19,7 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from usv_rl.maps import RandomMapParams, occupancy_grid, random_map
+from usv_rl.map_config import RandomMapParams, random_map
+from usv_rl.maps import occupancy_grid
 from usv_rl.planners import astar, path_length, shortest_path, theta_star
 from usv_rl.planners.grid import grid_graph
 

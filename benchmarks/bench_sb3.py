@@ -24,9 +24,9 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.noise import OrnsteinUhlenbeckActionNoise
 from tensordict.nn import TensorDictModuleBase
 
-import usv_rl  # noqa: F401  (registers usv_rl/USV-v0)
+import usv_rl.gym_adapter  # noqa: F401  (registers usv_rl/USV-v0)
 from usv_rl import compose
-from usv_rl.evaluation import greedy_check, is_solved, shortest_length_m
+from usv_rl.evaluation import greedy_check, is_solved, training_map_bound_m
 
 
 class SB3Policy(TensorDictModuleBase):
@@ -51,7 +51,7 @@ class SolvedCheck(BaseCallback):
     def __init__(self, cfg, every: int, time_limit_s: float) -> None:
         super().__init__()
         self.cfg, self.every, self.time_limit_s = cfg, every, time_limit_s
-        self.shortest_m = shortest_length_m(cfg)
+        self.shortest_m = training_map_bound_m(cfg)
         self.start = time.perf_counter()
         self.checks: list[dict] = []
         self.solved_at: dict | None = None

@@ -1,4 +1,5 @@
-# The default job: the paper's DDPG on the paper's map (see README).
+# usv-train: the paper's DDPG on the paper's map, shaped reward, the default budget (see README).
+# Each group's defaults are its schema's (usv_rl/<module>.py); `usv-train --cfg job` prints all.
 defaults:
   - config_schema
   - map: paper
@@ -9,11 +10,6 @@ defaults:
   - budget: default
   - _self_
 
-seed: 0
-device: cpu
-resume: null
-run_dir: null
-
 hydra:
   run:
     dir: outputs/runs/${now:%Y-%m-%d_%H-%M-%S}
@@ -23,3 +19,8 @@ hydra:
   callbacks:
     mlflow:
       _target_: usv_rl.tracking.MultirunMLflowCallback
+  help:
+    app_name: usv-train
+    header: |-
+      usv-train: train a learner on a map, tracked in MLflow; every setting below is a Hydra
+      override, e.g. `usv-train algo=a2c map=harbor seed=1` or `usv-train -m seed=0,1,2`.

@@ -13,7 +13,8 @@ import pytest
 REPO = Path(__file__).resolve().parent.parent
 EXPERIMENT = "usv-rl"
 SEEDS = ("0", "1")
-# Two iterations of 4 boats x 64 steps; 32-step episodes so that every iteration finishes some.
+# The smoke algo options (4 boats x 64 steps a batch) for two iterations, with 32-step episodes
+# so that every iteration finishes some; DDPG learns from the second one on.
 TINY = [
     "budget=smoke",
     "budget.total_frames=512",
@@ -21,15 +22,8 @@ TINY = [
     "budget.eval_maps=1",
     "budget.checkpoint_every=100",
     "env.max_steps=32",
-    "algo.num_envs=4",
-    "algo.frames_per_batch=256",
 ]
-TINY_DDPG = [
-    "algo.init_random_frames=256",
-    "algo.batch_size=32",
-    "algo.buffer_size=1024",
-    "algo.utd_ratio=0.05",
-]
+TINY_DDPG = ["algo.init_random_frames=256"]
 
 
 @dataclass(frozen=True)
@@ -65,16 +59,31 @@ def sandbox_env(root: Path) -> dict[str, str]:
     return env
 
 
+def run_in_process(monkeypatch: pytest.MonkeyPatch, cwd: Path, app: str, *args: str) -> int:
+    """Run an app's console script (``usv_rl.apps.<app>``) with ``args`` in this process, in
+    ``cwd``, as its entry point runs it; its exit status (0 when it returns)."""
+    import importlib
+    import sys
+
+    monkeypatch.chdir(cwd)
+    monkeypatch.setattr(sys, "argv", [f"usv-{app}", *args])
+    try:
+        importlib.import_module(f"usv_rl.apps.{app}").cli()
+    except SystemExit as done:
+        return int(done.code or 0)
+    return 0
+
+
 def run_sweep(root: Path, launcher: str, algorithm: str) -> Sweep:
-    """``python -m usv_rl.train -m seed=0,1`` with a tiny budget into the store under ``root``."""
+    """``python -m usv_rl.apps.train -m seed=0,1`` with a tiny budget into the store."""
     sweep_dir = root / f"sweep-{launcher}"
     args = [
         sys.executable,
         "-m",
-        "usv_rl.train",
+        "usv_rl.apps.train",
         "-m",
         f"seed={','.join(SEEDS)}",
-        f"algo={algorithm}",
+        f"algo={algorithm}_smoke",
         *TINY,
         *(TINY_DDPG if algorithm == "ddpg" else []),
         f"logger.store_dir={root / 'store'}",

@@ -8,7 +8,6 @@ import math
 
 import pytest
 import torch
-from hydra.core.config_store import ConfigStore
 from omegaconf import OmegaConf
 from tensordict import TensorDict
 from torchrl.data import Bounded, Categorical, OneHot
@@ -81,7 +80,6 @@ def state_values(critic, obs: torch.Tensor) -> list[float]:
 # --------------------------------------------------------------------------- config and nets
 def test_defaults():
     cfg = A2CConfig()
-    a2c.validate_a2c_config(cfg)
     assert cfg.hidden_sizes == [256, 256] and cfg.lr == 1e-3 and cfg.gamma == 0.99
     assert (cfg.gae_lambda, cfg.entropy_coef, cfg.critic_coef) == (0.95, 0.01, 0.5)
     assert (cfg.num_envs, cfg.frames_per_batch, cfg.init_random_frames) == (16, 1024, 0)
@@ -102,10 +100,9 @@ def test_defaults():
         ("hidden_sizes", [], "algo.hidden_sizes"),
     ],
 )
-def test_validate_names_the_field(field, value, match):
-    cfg = dataclasses.replace(A2CConfig(), **{field: value})
+def test_construction_checks_name_the_field(field, value, match):
     with pytest.raises(UsvConfigError, match=match):
-        a2c.validate_a2c_config(cfg)
+        dataclasses.replace(A2CConfig(), **{field: value})
 
 
 def test_network_shapes_follow_the_action_spec():
@@ -268,10 +265,8 @@ def test_lr_annealing():
 # --------------------------------------------------------------------------- the real env
 @pytest.fixture(scope="module")
 def composed():
-    """``compose`` with ``algo=a2c`` (the schema stored here until config.py registers it)."""
+    """``compose`` with ``algo=a2c``."""
     from usv_rl import compose
-
-    ConfigStore.instance().store(group="algo", name="a2c_schema", node=A2CConfig)
 
     def _compose(*overrides: str):
         return compose(["algo=a2c", "logger=none", *overrides])
@@ -279,7 +274,7 @@ def composed():
     return _compose
 
 
-def test_yaml_matches_the_schema_defaults(composed):
+def test_the_a2c_option_is_the_schema_defaults(composed):
     cfg = composed()
     assert OmegaConf.to_object(cfg.algo) == A2CConfig()
 

@@ -1,23 +1,33 @@
-"""Every config file composes; each experiment builds its env and agent and changes what it says."""
+"""Every config composes; each default is stated once; experiments change what they claim."""
 
 from __future__ import annotations
 
+import dataclasses
+import typing
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import pytest
 import torch
+import yaml
 from omegaconf import DictConfig, OmegaConf
 
 from usv_rl import compose, make_env
 from usv_rl.algos import make_agent
-from usv_rl.maps import map_pool
+from usv_rl.config import ALGO_SCHEMAS, SCHEMAS, Table4Config
+from usv_rl.map_config import map_pool
 
 CONF = Path(__file__).resolve().parent.parent / "conf"
-GROUPS = sorted(p.name for p in CONF.iterdir() if p.is_dir() and p.name != "experiment")
+APPS = ("config", "evaluate", "plan", "table4")
+GLOBAL_GROUPS = ("experiment", "preset")  # `# @package _global_` options
+GROUPS = sorted(p.name for p in CONF.iterdir() if p.is_dir() and p.name not in GLOBAL_GROUPS)
 OPTIONS = [(group, p.stem) for group in GROUPS for p in sorted((CONF / group).glob("*.yaml"))]
 EXPERIMENTS = sorted(p.stem for p in (CONF / "experiment").glob("*.yaml"))
+PRESETS = sorted(p.stem for p in (CONF / "preset").glob("*.yaml"))
+APP_OF_GROUP = {"planner": "plan", "preset": "table4"}  # groups only those apps compose
 SMALL = ["algo.num_envs=2", "map.pool_size=4"]  # enough to build env and agent quickly
+NODE_TYPES = typing.get_type_hints(Table4Config)  # map -> MapConfig, ..., planner -> ...
 
 
 @pytest.fixture(scope="module")
@@ -26,11 +36,46 @@ def default() -> DictConfig:
 
 
 def as_plain(cfg: DictConfig) -> dict:
-    return OmegaConf.to_container(cfg, resolve=True)
+    return OmegaConf.to_container(cfg, resolve=True, enum_to_str=True)
 
 
+def leaves(node: Any, prefix: str = "") -> dict[str, Any]:
+    """Dotted keys of the non-mapping values of a nested dict."""
+    if not isinstance(node, dict):
+        return {prefix: node}
+    found = {}
+    for key, value in node.items():
+        found.update(leaves(value, f"{prefix}.{key}" if prefix else str(key)))
+    return found
+
+
+def raw(path: Path) -> tuple[list, dict]:
+    """A YAML option's defaults list and body."""
+    data = yaml.safe_load(path.read_text()) or {}
+    return data.pop("defaults", []), data
+
+
+def inherited(group: str, option: str) -> dict:
+    """What an option of ``group`` builds on before its own body: its schema's defaults, or
+    the option it extends (with that one's own body)."""
+    defaults, _ = raw(CONF / group / f"{option}.yaml")
+    typed = group != "algo"  # the algo node takes its option's schema
+    node = OmegaConf.structured(NODE_TYPES[group]) if typed else OmegaConf.create()
+    for entry in defaults:
+        if entry == "_self_":
+            continue
+        if entry in ALGO_SCHEMAS:
+            node = OmegaConf.merge(node, OmegaConf.structured(ALGO_SCHEMAS[entry]))
+        else:
+            node = OmegaConf.merge(
+                node, inherited(group, entry), raw(CONF / group / f"{entry}.yaml")[1]
+            )
+    return OmegaConf.to_container(node, enum_to_str=True)
+
+
+# ------------------------------------------------------------------------------ composition
 def test_every_group_has_options_and_the_default_config_composes(default):
-    assert set(GROUPS) >= {"map", "env", "reward", "algo", "logger", "budget"}
+    assert set(GROUPS) >= {"map", "env", "reward", "algo", "logger", "budget", "planner"}
     assert (default.algo.name, default.env.dynamics, default.reward.name) == (
         "ddpg",
         "kinematic",
@@ -41,23 +86,84 @@ def test_every_group_has_options_and_the_default_config_composes(default):
 
 @pytest.mark.parametrize(("group", "option"), OPTIONS, ids=[f"{g}={o}" for g, o in OPTIONS])
 def test_every_group_option_composes(group, option):
-    cfg = compose([f"{group}={option}"])
-    OmegaConf.to_object(cfg)
+    cfg = compose([f"{group}={option}"], APP_OF_GROUP.get(group, "config"))
     assert group in cfg and isinstance(cfg[group], DictConfig)
 
 
+@pytest.mark.parametrize("app", APPS)
+def test_every_app_config_composes_with_its_schema(app):
+    cfg = compose(["checkpoint=c.pt"] if app == "evaluate" else [], app)
+    schema = SCHEMAS[f"{app}_schema"]
+    assert OmegaConf.get_type(cfg) is schema
+    assert isinstance(OmegaConf.to_object(cfg), schema)
+
+
+# ------------------------------------------------------------------------------ each default once
+def test_schemas_hold_every_default_and_group_options_only_what_differs():
+    """A group option states no value its schema (or the option it extends) already has."""
+    restated = []
+    for group, option in OPTIONS:
+        _, body = raw(CONF / group / f"{option}.yaml")
+        parent = leaves(inherited(group, option))
+        for key, value in leaves(body).items():
+            if key in parent and parent[key] == value:
+                restated.append(f"{group}/{option}.yaml: {key}: {value!r}")
+    assert not restated, restated
+
+
+@pytest.mark.parametrize(
+    ("group", "name"),
+    [("experiment", e) for e in EXPERIMENTS] + [("preset", p) for p in PRESETS],
+)
+def test_global_options_state_only_what_they_change(group, name):
+    """Every value an experiment or preset sets differs from the config it is applied to."""
+    defaults, body = raw(CONF / group / f"{name}.yaml")
+    overrides = [f"{k.split()[-1].lstrip('/')}={v}" for d in defaults for k, v in d.items()]
+    before = leaves(as_plain(compose(overrides, APP_OF_GROUP.get(group, "config"))))
+    same = {k: v for k, v in leaves(body).items() if before.get(k, object()) == v}
+    assert not same, same
+
+
+def test_the_default_of_each_field_is_the_schema_default():
+    """The dataclasses code and tests build directly are what usv-train composes (the map but
+    for the paper map's own geometry)."""
+    cfg = OmegaConf.to_object(compose([]))
+    for group in ("env", "reward", "logger", "budget"):
+        assert getattr(cfg, group) == NODE_TYPES[group](), group
+    _, paper = raw(CONF / "map" / "paper.yaml")
+    assert cfg.map == dataclasses.replace(NODE_TYPES["map"](), **paper)
+    assert cfg.algo == ALGO_SCHEMAS["ddpg_schema"]()
+
+
+def test_no_schema_field_lacks_a_default_but_the_app_nodes():
+    for schema in [*SCHEMAS.values(), *ALGO_SCHEMAS.values()]:
+        for f in dataclasses.fields(schema):
+            has_default = f.default is not dataclasses.MISSING or (
+                f.default_factory is not dataclasses.MISSING
+            )
+            assert has_default or f.name in ("checkpoint",), (schema.__name__, f.name)
+
+
+# ------------------------------------------------------------------------------ experiments
 def test_experiment_folder_is_not_empty_and_every_file_is_global():
     assert set(CLAIMS) <= set(EXPERIMENTS)
-    for name in EXPERIMENTS:
-        first = (CONF / "experiment" / f"{name}.yaml").read_text().splitlines()[0]
-        assert first.strip() == "# @package _global_", name
+    for group, names in (("experiment", EXPERIMENTS), ("preset", PRESETS)):
+        for name in names:
+            first = (CONF / group / f"{name}.yaml").read_text().splitlines()[0]
+            assert first.strip() == "# @package _global_", name
 
 
 def check_dynamic_disturbed(cfg: DictConfig, default: DictConfig) -> None:
-    assert default.env.dynamics == "kinematic"
-    assert cfg.env.dynamics == "fossen3dof"
+    calm = compose(["env=fossen3dof"])
+    assert not calm.env.fossen.disturbances
+    difference = {
+        key: value
+        for key, value in leaves(as_plain(cfg)).items()
+        if leaves(as_plain(calm))[key] != value
+    }
+    assert difference == {"env.fossen.disturbances": True}
     fossen = cfg.env.fossen
-    assert fossen.disturbances and fossen.wave and fossen.current and fossen.wind
+    assert fossen.wave and fossen.current and fossen.wind
     assert (fossen.current_speed_mps, fossen.current_toward_deg) == (0.5, 180.0)  # east -> west
     assert (fossen.wind_speed_mps, fossen.wind_from_deg) == (8.0, 90.0)  # from the north
 
@@ -82,6 +188,8 @@ def check_paper_reward(cfg: DictConfig, default: DictConfig) -> None:
     assert default.reward.name == "shaped"
     assert cfg.reward.name == "paper" and cfg.reward.distance_mode == "sign"
     reward = cfg.reward
+    assert (reward.goal, reward.collision, reward.distance) == (100.0, -2.0, 1.0)
+    assert (reward.yaw, reward.steering) == (1.0, 1.0)
     offsets = (
         reward.yaw_offset,
         reward.steering_offset,
@@ -117,7 +225,6 @@ CLAIMS: dict[str, Callable[[DictConfig, DictConfig], None]] = {
 @pytest.mark.parametrize("name", EXPERIMENTS)
 def test_experiment_composes_and_changes_what_it_claims(name, default):
     cfg = compose([f"+experiment={name}"])
-    OmegaConf.to_object(cfg)
     assert as_plain(cfg) != as_plain(default), f"experiment {name} changes nothing"
     if name in CLAIMS:
         CLAIMS[name](cfg, default)

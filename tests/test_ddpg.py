@@ -14,6 +14,7 @@ from torchrl.envs import Compose, EnvBase, InitTracker, StepCounter, Transformed
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from usv_rl.algos import ddpg
+from usv_rl.algos.common import make_collector
 from usv_rl.algos.ddpg import DDPGConfig
 from usv_rl.errors import UsvConfigError
 
@@ -81,7 +82,6 @@ def online_q(actor, critic, loss, obs: torch.Tensor, action: torch.Tensor) -> to
 # --------------------------------------------------------------------------- config and nets
 def test_defaults_are_the_papers():
     cfg = DDPGConfig()
-    ddpg.validate_ddpg_config(cfg)
     assert cfg.hidden_sizes == [256, 256]
     assert (cfg.actor_lr, cfg.critic_lr, cfg.gamma, cfg.tau) == (1e-3, 1e-3, 0.99, 0.005)
     assert cfg.n_steps == 8
@@ -90,17 +90,18 @@ def test_defaults_are_the_papers():
 @pytest.mark.parametrize(
     ("field", "value", "match"),
     [
-        ("replay", "bogus", "algo.replay"),
-        ("gamma", 1.5, "algo.gamma"),
-        ("frames_per_batch", 1001, "algo.frames_per_batch"),
+        ("replay", "bogus", "algo.replay: 'bogus' is not one of uniform, prioritized"),
+        ("gamma", 1.5, r"algo.gamma: 1.5 must be in \(0, 1\]"),
+        ("frames_per_batch", 1001, "algo.frames_per_batch: 1001 is not a multiple of"),
         ("ou_sigma_min", 0.5, "algo.ou_sigma_min"),
-        ("n_steps", 0, "algo.n_steps"),
+        ("n_steps", 0, "algo.n_steps: 0 must be >= 1"),
+        ("actor_lr", float("inf"), "algo.actor_lr: inf must be > 0"),
+        ("hidden_sizes", [], r"algo.hidden_sizes: \[\] needs at least one"),
     ],
 )
-def test_validate_names_the_field(field, value, match):
-    cfg = dataclasses.replace(DDPGConfig(), **{field: value})
-    with pytest.raises(UsvConfigError, match=match):
-        ddpg.validate_ddpg_config(cfg)
+def test_construction_checks_name_the_field(field, value, match):
+    with pytest.raises(UsvConfigError, match=f"^{match}"):
+        dataclasses.replace(DDPGConfig(), **{field: value})
 
 
 def test_network_shapes_and_action_bounds():
@@ -469,11 +470,10 @@ class ToyEnv(EnvBase):
 def test_collect_store_update_loop(replay):
     torch.manual_seed(7)
     cfg = small_cfg(replay=replay, n_steps=3, utd_ratio=0.125)
-    ddpg.validate_ddpg_config(cfg)
     env = TransformedEnv(ToyEnv(cfg.num_envs), Compose(InitTracker(), StepCounter(4)))
     actor, _, loss, updater, optimizers = build(cfg)
     policy = ddpg.make_exploration_policy(actor, cfg, env.action_spec)
-    collector = ddpg.make_collector(cfg, env, policy, total_frames=4 * cfg.frames_per_batch)
+    collector = make_collector(cfg, env, policy, total_frames=4 * cfg.frames_per_batch)
     buffer = ddpg.make_replay_buffer(cfg)
     frames, stats = 0, []
     for data in collector:

@@ -96,8 +96,9 @@ def to_state(eta: torch.Tensor, nu: torch.Tensor) -> np.ndarray:
 
 
 def coupled_params(**kw) -> Fossen3DOFParams:
-    """Table 3 plus non-zero off-diagonal terms, so every entry of M, C, D is exercised."""
-    base = dict(m23=0.6, m32=0.4, d23=0.3, d32=0.2, wind_drag_n=0.004)
+    """Table 3 plus non-zero off-diagonal terms, so every entry of M, C, D is exercised; all
+    disturbances on unless ``disturbances=False``."""
+    base = dict(m23=0.6, m32=0.4, d23=0.3, d32=0.2, wind_drag_n=0.004, disturbances=True)
     base.update(kw)
     return Fossen3DOFParams(**base)
 
@@ -123,7 +124,7 @@ def test_kinematic_turn_then_advance():
 
 
 def test_kinematic_speed_scaling_and_clipping():
-    p = KinematicParams(speed_control=True)
+    p = KinematicParams()
     n = 5
     speed = torch.tensor([-1.0, 0.0, 1.0, -7.0, 3.0], dtype=F64)
     steer = torch.tensor([0.0, 0.0, 0.0, 5.0, -9.0], dtype=F64)
@@ -133,9 +134,9 @@ def test_kinematic_speed_scaling_and_clipping():
     dist = torch.linalg.vector_norm(pos1, dim=-1).tolist()
     assert dist == pytest.approx([1.0, 3.0, 5.0, 1.0, 5.0])  # 5 * (0.2 + 0.8 * (s + 1) / 2)
     assert dpsi.tolist() == pytest.approx([0, 0, 0, math.pi / 6, -math.pi / 6])
-    # speed ignored without speed control
+    # no speed command (env.speed_control=false): every step at full length
     pos2, _, _ = kinematic_step(
-        torch.zeros(n, 2, dtype=F64), torch.zeros(n, dtype=F64), steer, speed, KinematicParams()
+        torch.zeros(n, 2, dtype=F64), torch.zeros(n, dtype=F64), steer, None, KinematicParams()
     )
     assert torch.linalg.vector_norm(pos2, dim=-1).tolist() == pytest.approx([5.0] * n)
 
@@ -255,7 +256,7 @@ def test_controller_converges_to_references(disturbances):
 
 
 def test_current_alone_drifts_boat_west():
-    p = Fossen3DOFParams(wave=False, wind=False)
+    p = Fossen3DOFParams(disturbances=True, wave=False, wind=False)
     eta = torch.tensor([[100.0, 50.0, 0.7]], dtype=F64)
     nu = torch.zeros(1, 3, dtype=F64)
     eta1, nu1, t1, travelled = fossen_step_to_refs(
@@ -267,7 +268,7 @@ def test_current_alone_drifts_boat_west():
 
 
 def test_wind_from_north_pushes_south():
-    p = Fossen3DOFParams(wave=False, current=False)
+    p = Fossen3DOFParams(disturbances=True, wave=False, current=False)
     eta, nu = torch.zeros(1, 3, dtype=F64), torch.zeros(1, 3, dtype=F64)  # heading east
     _, nu_dot = fossen_rhs(eta, nu, torch.zeros(1, 3, dtype=F64), 0.0, p)
     assert nu_dot[0, 0].item() == pytest.approx(0.0, abs=1e-15)
@@ -290,7 +291,7 @@ def test_controller_is_underactuated_and_clipped():
 
 
 def test_fossen_batch_independence_and_dtype():
-    p = Fossen3DOFParams()
+    p = Fossen3DOFParams(disturbances=True)
     gen = torch.Generator().manual_seed(1)
     n = 5
     eta = torch.randn(n, 3, generator=gen, dtype=F64)
@@ -327,12 +328,13 @@ def test_full_speed_step_covers_about_25_m():
 @pytest.mark.parametrize(
     ("cls", "fields", "named"),
     [
-        (KinematicParams, {"step_cells": 0.0}, "kinematic.step_cells: 0.0"),
-        (KinematicParams, {"min_speed_fraction": 1.5}, "kinematic.min_speed_fraction: 1.5"),
-        (Fossen3DOFParams, {"m11": -1.0}, "fossen.m11: -1.0"),
-        (Fossen3DOFParams, {"n_substeps": 0}, "fossen.n_substeps: 0"),
-        (Fossen3DOFParams, {"kd_heading": 50.0}, "fossen.kd_heading: 50.0"),
-        (Fossen3DOFParams, {"m23": 100.0, "m32": 100.0}, "fossen.m22*m33-m23*m32"),
+        (KinematicParams, {"step_cells": 0.0}, "env.kinematic.step_cells: 0.0 must be > 0"),
+        (KinematicParams, {"min_speed_fraction": 1.5}, "env.kinematic.min_speed_fraction: 1.5"),
+        (Fossen3DOFParams, {"m11": -1.0}, "env.fossen.m11: -1.0 must be > 0"),
+        (Fossen3DOFParams, {"n_substeps": 0}, "env.fossen.n_substeps: 0 must be >= 1"),
+        (Fossen3DOFParams, {"kd_heading": 50.0}, "env.fossen.kd_heading: 50.0"),
+        (Fossen3DOFParams, {"m23": 100.0, "m32": 100.0}, "env.fossen.m22*m33-m23*m32"),
+        (Fossen3DOFParams, {"dt_s": float("nan")}, "env.fossen.dt_s: nan must be > 0"),
     ],
 )
 def test_bad_params_raise_config_error(cls, fields, named):

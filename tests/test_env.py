@@ -11,6 +11,7 @@ import torch
 from gymnasium.utils.env_checker import check_env
 from torchrl.envs.utils import check_env_specs
 
+import usv_rl.gym_adapter  # noqa: F401  (registers usv_rl/USV-v0)
 from usv_rl import compose, make_env
 from usv_rl.env import EnvConfig, USVEnv
 from usv_rl.errors import UsvConfigError
@@ -311,10 +312,14 @@ def test_fossen_model_moves_about_one_kinematic_step():
 
 
 def test_bad_env_config_values():
-    with pytest.raises(UsvConfigError, match="env.dynamics: 'warp'"):
-        make_env(compose(["env.dynamics=warp"]))
-    with pytest.raises(UsvConfigError, match="env.observation: unknown component 'speed'"):
-        make_env(compose(["env.observation=[position,speed]"]))
+    with pytest.raises(UsvConfigError, match=r"^env.dynamics: Invalid value 'warp', expected one"):
+        compose(["env.dynamics=warp"])
+    with pytest.raises(UsvConfigError, match=r"^env.observation\[1\]: Invalid value 'speed'"):
+        compose(["env.observation=[position,speed]"])
+    with pytest.raises(UsvConfigError, match=r"^env.n_rays: 0 must be >= 1$"):
+        EnvConfig(n_rays=0)
+    with pytest.raises(UsvConfigError, match=r"^env.observation: \[\] needs at least one"):
+        EnvConfig(observation=[])
 
 
 def test_gymnasium_adapter_passes_check_env():

@@ -12,13 +12,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from conftest import run_in_process
 
 from usv_rl import compose, make_env
+from usv_rl.env import DISCRETE5_STEER
 from usv_rl.errors import UsvConfigError
 from usv_rl.evaluation import EVAL_KEYS, run_episodes
 from usv_rl.maps import Map
-from usv_rl.plan import cli, plan_and_sail, planning_maps
-from usv_rl.planners import FollowerConfig, LOSFollower, follower_config
+from usv_rl.planners.follower import FollowerConfig, LOSFollower, max_turn_deg
+from usv_rl.planners.sailing import plan_and_sail, planning_maps
 
 REPO = Path(__file__).resolve().parent.parent
 # Hand-made L: 130 cells east, then 130 cells north (length 260 cells = 1300 m).
@@ -50,15 +52,15 @@ def open_map(start, goal, heading_deg=0.0) -> Map:
 def sail(paths, maps, overrides=()):
     cfg = compose(list(overrides))
     env = make_env(cfg, batch_size=len(maps), maps=maps)
-    discrete = (-1.0, -0.5, 0.0, 0.5, 1.0) if cfg.env.action_space == "discrete5" else None
-    follower = LOSFollower(paths, follower_config(cfg.env), discrete_steer=discrete)
+    discrete = DISCRETE5_STEER if cfg.env.action_space == "discrete5" else None
+    follower = LOSFollower(paths, FollowerConfig(), max_turn_deg(cfg.env), discrete_steer=discrete)
     return run_episodes(env, follower), follower, env
 
 
 def run_plan(*args: str, cwd: Path) -> subprocess.CompletedProcess:
     env = {**os.environ, "PYTHONPATH": str(REPO)}
     return subprocess.run(
-        [sys.executable, "-m", "usv_rl.plan", *args],
+        [sys.executable, "-m", "usv_rl.apps.plan", *args],
         cwd=cwd,
         env=env,
         capture_output=True,
@@ -115,16 +117,20 @@ def test_follower_discrete_actions():
 
 def test_follower_config_follows_env_and_validates():
     cfg = compose(["env=fossen3dof", "env.fossen.max_turn_deg=20"])
-    assert follower_config(cfg.env).max_turn_deg == 20.0
-    assert follower_config(compose().env, lookahead_cells=7.0).lookahead_cells == 7.0
-    with pytest.raises(UsvConfigError, match="lookahead_cells"):
-        LOSFollower([L_PATH], FollowerConfig(lookahead_cells=0.0))
+    assert max_turn_deg(cfg.env) == 20.0
+    assert max_turn_deg(compose().env) == 30.0
+    assert compose(["planner.follower.lookahead_cells=7"], "plan").planner.follower == {
+        "lookahead_cells": 7.0,
+        "acceptance_cells": 2.0,
+    }
+    with pytest.raises(UsvConfigError, match=r"^planner.follower.lookahead_cells: 0.0 must be"):
+        FollowerConfig(lookahead_cells=0.0)
     with pytest.raises(UsvConfigError, match=r"paths\[0\]"):
-        LOSFollower([np.zeros((0, 2))])
+        LOSFollower([np.zeros((0, 2))], FollowerConfig(), 30.0)
 
 
 def test_astar_plan_on_paper_sails_without_collisions():
-    record, per_boat, paths = plan_and_sail(compose(["map=paper"]), "astar")
+    record, per_boat, paths = plan_and_sail(compose(["map=paper"], "plan"))
     assert record["success_rate"] == 1.0
     assert record["collisions"] == 0.0
     planned = record["planned_length_m"]
@@ -138,9 +144,10 @@ def test_astar_plan_on_paper_sails_without_collisions():
 
 
 def test_plan_on_random_maps_one_boat_each():
-    cfg = compose(["map=random"])
+    cfg = compose(["map=random", "planner=theta_star"], "plan")
     maps = planning_maps(cfg, episodes=3)
-    record, per_boat, paths = plan_and_sail(cfg, "theta_star", maps=maps)
+    record, per_boat, paths = plan_and_sail(cfg, maps=maps)
+    assert record["algorithm"] == "theta_star"
     assert record["episodes"] == 3 and len(paths) == 3
     assert len(record["planning_time_ms_per_map"]) == 3
     assert record["planning_time_ms"] == float(np.median(record["planning_time_ms_per_map"]))
@@ -157,17 +164,13 @@ def test_planner_unreachable_at_larger_clearance():
         goal=(90.0, 30.0),
         obstacles=((45.0, 0.0, 55.0, 28.0), (45.0, 32.0, 55.0, 60.0)),
     )
-    cfg = compose()
-    plan_and_sail(cfg, "astar", clearance=1.0, maps=[door])
+    plan_and_sail(compose(["planner.clearance_cells=1"], "plan"), maps=[door])
     with pytest.raises(UsvConfigError, match="unreachable"):
-        plan_and_sail(cfg, "astar", clearance=3.0, maps=[door])
-    with pytest.raises(UsvConfigError, match="planner: 'dijkstra'"):
-        plan_and_sail(cfg, "dijkstra", maps=[door])
+        plan_and_sail(compose(["planner.clearance_cells=3"], "plan"), maps=[door])
 
 
-def test_cli_writes_eval_keys_and_picture(tmp_path):
-    done = run_plan("map=paper", f"out={tmp_path}/p.json", cwd=tmp_path)
-    assert done.returncode == 0, done.stderr
+def test_cli_writes_eval_keys_and_picture(tmp_path, monkeypatch):
+    assert run_in_process(monkeypatch, tmp_path, "plan", "map=paper", f"out={tmp_path}/p.json") == 0
     record = json.loads((tmp_path / "p.json").read_text())
     for key in (*EVAL_KEYS, "planning_time_ms", "planned_length_m", "shortest_path_length_m"):
         assert key in record
@@ -189,15 +192,15 @@ def test_cli_unreachable_goal_is_one_line(tmp_path):
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (["planner=dijkstra"], "planner: 'dijkstra' is not one of astar, theta_star"),
-        (["clearance=wide"], "clearance: 'wide' is not a number"),
+        (["planner=dijkstra"], "Could not find 'planner/dijkstra' Available options in 'planner'"),
+        (["planner.clearance_cells=wide"], "planner.clearance_cells: Value 'wide'"),
+        (["planner.clearance_cells=-1"], "planner.clearance_cells: -1.0 must be >= 0"),
         (["episodes=3", "map=paper"], "episodes: 3 needs map=random"),
-        (["nosuch=1"], "overrides: Could not override 'nosuch'"),
+        (["nosuch=1"], "Could not override 'nosuch'"),
     ],
 )
-def test_cli_bad_arguments_exit_2(capsys, args, message):
-    with pytest.raises(SystemExit) as exit_info:
-        cli(args)
-    assert exit_info.value.code == 2
+def test_cli_bad_arguments_exit_2(capsys, monkeypatch, tmp_path, args, message):
+    assert run_in_process(monkeypatch, tmp_path, "plan", *args) == 2
     lines = capsys.readouterr().err.strip().splitlines()
-    assert len(lines) == 1 and message in lines[0]
+    assert len(lines) == 1 and message in lines[0], lines
+    assert not list(tmp_path.iterdir())  # nothing written

@@ -1,4 +1,5 @@
-"""Tests for usv_rl.maps: validation, occupancy grid, reachability, random maps, presets."""
+"""Tests for usv_rl.maps and usv_rl.map_config: validation, occupancy grid, reachability,
+random maps, map configs and the map presets."""
 
 from __future__ import annotations
 
@@ -16,20 +17,17 @@ import yaml
 from omegaconf import OmegaConf
 
 from usv_rl.errors import UsvConfigError
+from usv_rl.map_config import MapConfig, RandomMapParams, map_from_config, map_pool, random_map
 from usv_rl.maps import (
     Map,
-    MapConfig,
-    RandomMapParams,
     is_reachable,
     load_map,
-    map_from_config,
     map_from_dict,
-    map_pool,
     occupancy_grid,
-    random_map,
     stack_obstacles,
     validate_map,
 )
+from usv_rl.planners import path_length, shortest_path
 
 ROOT = Path(__file__).resolve().parents[1]
 PRESET_DIR = ROOT / "conf" / "map"
@@ -53,7 +51,6 @@ def small_map_dict(**overrides):
 def preset_cfg(name: str):
     """A preset merged onto the MapConfig schema with plain OmegaConf (no Hydra composition)."""
     data = yaml.safe_load((PRESET_DIR / f"{name}.yaml").read_text())
-    data.pop("defaults")
     return OmegaConf.merge(OmegaConf.structured(MapConfig), data)
 
 
@@ -260,7 +257,11 @@ def test_zero_area_rectangle_is_allowed():
 
 
 def test_validate_map_accepts_valid_map():
-    validate_map(map_from_dict(small_map_dict()), clearance_cells=1.0)
+    m = map_from_dict(small_map_dict())
+    assert validate_map(m, clearance_cells=1.0) is None
+    free = ~grid_oracle_fast(m, 1.0)  # what it accepted: free start and goal cells, connected
+    start, goal = (math.floor(v) for v in m.start), (math.floor(v) for v in m.goal)
+    assert bfs_reachable(free, tuple(start), tuple(goal))
 
 
 def test_start_inside_inflated_obstacle():
@@ -479,19 +480,32 @@ def test_random_map_gives_up_naming_map_random():
 
 
 @pytest.mark.parametrize(
-    ("params", "expected"),
+    ("fields", "expected"),
     [
-        (RandomMapParams(n_obstacles=[5, 2]), "map.random.n_obstacles: [5, 2]"),
-        (RandomMapParams(n_obstacles=[5]), "map.random.n_obstacles: [5] must have 2 values"),
-        (RandomMapParams(obstacle_size_cells=[0, 10]), "map.random.obstacle_size_cells: [0, 10]"),
-        (RandomMapParams(placement="edges"), "map.random.placement: 'edges' is not one of"),
-        (RandomMapParams(corner_margin_cells=200), "map.random.corner_margin_cells: 200"),
-        (RandomMapParams(max_tries=0), "map.random.max_tries: 0 must be an integer >= 1"),
+        ({"n_obstacles": [5, 2]}, "map.random.n_obstacles: [5, 2] must be [min, max]"),
+        ({"n_obstacles": [5]}, "map.random.n_obstacles: [5] must have 2 values"),
+        ({"obstacle_size_cells": [0, 10]}, "map.random.obstacle_size_cells[0]: 0 must be > 0"),
+        ({"placement": "edges"}, "map.random.placement: 'edges' is not one of corners, anywhere"),
+        ({"max_tries": 0}, "map.random.max_tries: 0 must be >= 1"),
+        ({"corner_margin_cells": float("inf")}, "map.random.corner_margin_cells: inf must be"),
     ],
 )
-def test_random_map_param_errors(params, expected):
+def test_random_map_param_errors(fields, expected):
     with pytest.raises(UsvConfigError) as info:
-        random_map(np.random.default_rng(0), params)
+        RandomMapParams(**fields)
+    assert str(info.value).startswith(expected), str(info.value)
+
+
+@pytest.mark.parametrize(
+    ("fields", "expected"),
+    [
+        ({"corner_margin_cells": 200}, "map.random.corner_margin_cells: 200 must be in [0, 160)"),
+        ({"obstacle_size_cells": [10, 400]}, "map.random.obstacle_size_cells: [10, 400] must not"),
+    ],
+)
+def test_random_map_params_checked_against_the_map_size(fields, expected):
+    with pytest.raises(UsvConfigError) as info:
+        random_map(np.random.default_rng(0), RandomMapParams(**fields))
     assert str(info.value).startswith(expected), str(info.value)
 
 
@@ -508,17 +522,19 @@ def test_map_from_config_inline_dataclass_and_dictconfig():
 def test_map_from_config_errors():
     with pytest.raises(UsvConfigError, match=r"^map\.path: required when map\.source=file$"):
         map_from_config(MapConfig(source="file"))
-    with pytest.raises(UsvConfigError, match=r"^map\.source: 'disk' is not one of"):
-        map_from_config(MapConfig(source="disk"))
+    with pytest.raises(UsvConfigError, match=r"^map\.source: 'disk' is not one of inline, file"):
+        MapConfig(source="disk")
     with pytest.raises(UsvConfigError, match=r"^map\.resample: 'always' is not one of"):
-        map_from_config(MapConfig(start=[1, 1], goal=[5, 5], resample="always"))
+        MapConfig(start=[1, 1], goal=[5, 5], resample="always")
     with pytest.raises(UsvConfigError, match=r"^map\.start: required when map\.source=inline$"):
         map_from_config(MapConfig(goal=[5, 5]))
     blocked = MapConfig(start=[20, 20], goal=[300, 300], obstacles=[[0, 100, 320, 110]])
     with pytest.raises(UsvConfigError, match=r"^map\.goal: \[300, 300\] is unreachable"):
         map_from_config(blocked)
-    with pytest.raises(UsvConfigError, match=r"^map\.clearance_cells: -2\.0 must be >= 0"):
-        map_from_config(MapConfig(start=[1, 1], goal=[5, 5], clearance_cells=-2))
+    with pytest.raises(UsvConfigError, match=r"^map\.clearance_cells: -2 must be >= 0"):
+        MapConfig(start=[1, 1], goal=[5, 5], clearance_cells=-2)
+    with pytest.raises(UsvConfigError, match=r"^map\.seed: -1 must be in \[0, 4294967295\]"):
+        MapConfig(seed=-1)
 
 
 def test_map_from_config_file_uses_clearance():
@@ -578,7 +594,7 @@ def test_stack_obstacles_at_least_one_slot():
 @pytest.mark.parametrize("name", PRESETS)
 def test_preset_header_and_schema(name):
     data = yaml.safe_load((PRESET_DIR / f"{name}.yaml").read_text())
-    assert data["defaults"] == ["schema", "_self_"]
+    assert "defaults" not in data  # typed by the map node's schema, MapConfig
     cfg = preset_cfg(name)  # raises on unknown keys / wrong types
     assert cfg.source in ("inline", "file", "random")
 
@@ -589,20 +605,34 @@ def test_inline_presets_are_valid(name):
     m = map_from_config(cfg)
     assert m.name == name and m.size == (320, 320) and m.cell_size_m == 5.0
     validate_map(m, clearance_cells=cfg.clearance_cells)
-    assert segment_blocked(m.start, m.goal, m.obstacles) or name == "cluttered"
+    assert segment_blocked(m.start, m.goal, m.obstacles)
 
 
 def test_paper_preset_geometry():
+    """Start and goal in opposite corners, the straight line blocked, and the exact shortest path
+    between the straight line and a grid path (a grid path plus its two end links is feasible)."""
     m = map_from_config(preset_cfg("paper"))
-    assert 10 <= len(m.obstacles) <= 15
+    assert m.start[0] < m.size[0] / 2 < m.goal[0] and m.start[1] < m.size[1] / 2 < m.goal[1]
     assert segment_blocked(m.start, m.goal, m.obstacles)
-    # grid path (8 moves) over-estimates the Euclidean shortest path by at most ~8 %
-    length_m = grid_path_length(m, 1.0) * m.cell_size_m
-    assert 2000 <= length_m <= 2400 * 1.09
+
+    def centre(p):
+        return (math.floor(p[0]) + 0.5, math.floor(p[1]) + 0.5)
+
+    ends = math.dist(m.start, centre(m.start)) + math.dist(m.goal, centre(m.goal))
+    exact = path_length(shortest_path(m, 1.0))
+    assert math.dist(m.start, m.goal) < exact <= grid_path_length(m, 1.0) + ends + 1e-9
 
 
-def test_cluttered_preset_count():
-    assert 25 <= len(map_from_config(preset_cfg("cluttered")).obstacles) <= 40
+def test_cluttered_preset_is_what_its_file_says():
+    """Small disjoint rectangles of 8-22 cells, and the straight line blocked."""
+    m = map_from_config(preset_cfg("cluttered"))
+    rects = m.obstacles
+    for x0, y0, x1, y1 in rects:
+        assert 8 <= x1 - x0 <= 22 and 8 <= y1 - y0 <= 22
+    for i, a in enumerate(rects):
+        for b in rects[i + 1 :]:
+            assert a[2] < b[0] or b[2] < a[0] or a[3] < b[1] or b[3] < a[1], (a, b)
+    assert segment_blocked(m.start, m.goal, m.obstacles)
 
 
 def test_random_preset():

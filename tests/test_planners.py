@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from usv_rl.errors import UsvConfigError
-from usv_rl.maps import Map, RandomMapParams, random_map
+from usv_rl.map_config import RandomMapParams, random_map
+from usv_rl.maps import Map
 from usv_rl.planners import astar, path_length, shortest_path, theta_star
 from usv_rl.planners.grid import grid_graph, grid_path_length
 

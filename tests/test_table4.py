@@ -6,24 +6,24 @@ from __future__ import annotations
 import csv
 import json
 import math
-import os
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+from conftest import sandbox_env
 
+from usv_rl.apps.table4 import cli
 from usv_rl.evaluation import EVAL_KEYS
-from usv_rl.table4 import (
+from usv_rl.report import (
     PAPER_TABLE4,
     aggregate,
-    make_run,
     mean_ci95,
-    table4_from_sweep,
     table_markdown,
     write_figures,
     write_tables,
 )
+from usv_rl.runs import make_run
 
 REPO = Path(__file__).resolve().parent.parent
 NUMERIC_KEYS = [key for key in EVAL_KEYS if key not in ("algorithm", "map")]
@@ -33,29 +33,23 @@ FIGURES = ("figure4_paths.png", "figure5_rewards.png", "figure6_cumulative_steps
 EXAMPLE_MAP = json.loads((REPO / "tests" / "data" / "map_example.json").read_text())
 
 
-def cli_env(tmp: Path) -> dict[str, str]:
-    env = dict(os.environ)
-    env.pop("USV_RL_PARENT_RUN_ID", None)
-    env["PYTHONPATH"] = str(REPO)
-    env["MLFLOW_DISABLE_TELEMETRY"] = "true"
-    env["HOME"] = str(tmp)
-    env["MPLBACKEND"] = "Agg"
-    return env
-
-
-def table4_args(*args: str) -> list[str]:
-    return [sys.executable, "-m", "usv_rl.table4", *args]
-
-
 def table4_cli(tmp: Path, *args: str, timeout: int = 300) -> subprocess.CompletedProcess:
+    """``usv-table4`` in a subprocess with its working directory and HOME in ``tmp``."""
     return subprocess.run(
-        table4_args(*args),
+        [sys.executable, "-m", "usv_rl.apps.table4", *args],
         cwd=tmp,
-        env=cli_env(tmp),
+        env=sandbox_env(tmp),
         capture_output=True,
         text=True,
         timeout=timeout,
     )
+
+
+def table4_in_process(monkeypatch: pytest.MonkeyPatch, tmp: Path, *args: str) -> None:
+    """``usv-table4`` in this process (the console script's code path, without a new python)."""
+    monkeypatch.chdir(tmp)
+    monkeypatch.setattr(sys, "argv", ["usv-table4", *args])
+    cli()
 
 
 # ----------------------------------------------------------------------------------------------
@@ -180,7 +174,8 @@ def test_aggregate_hand_made_runs(hand_runs, tmp_path):
 def quick_run(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("table4")
     out = tmp / "out"
-    result = table4_cli(tmp, "preset=quick", f"out_dir={out}", "logger=none", timeout=900)
+    args = ("preset=quick", "env.max_steps=100", f"out_dir={out}", "logger=none")
+    result = table4_cli(tmp, *args, timeout=900)
     assert result.returncode == 0, result.stderr[-4000:]
     return tmp, out, result
 
@@ -211,10 +206,10 @@ def test_quick_run_writes_table_and_figures(quick_run):
     assert "Traceback" not in result.stderr
 
 
-def test_from_sweep_reproduces_the_table(quick_run):
+def test_from_sweep_reproduces_the_table(quick_run, monkeypatch):
     tmp, out, _ = quick_run
     again = tmp / "again"
-    table4_from_sweep(str(out), ["logger=none"], again)  # in-process: the CLI ran above
+    table4_in_process(monkeypatch, tmp, f"from_sweep={out}", f"out_dir={again}", "logger=none")
     for name in ("table4.json", "table4.md", "table4.csv"):
         assert (again / name).read_text() == (out / name).read_text(), name
     for name in FIGURES:
@@ -226,16 +221,18 @@ def test_from_sweep_reproduces_the_table(quick_run):
 # ----------------------------------------------------------------------------------------------
 
 
-def test_from_sweep_multirun_folder_and_mlflow(sweep_store, tmp_path):
+def test_from_sweep_multirun_folder_and_mlflow(sweep_store, tmp_path, monkeypatch):
     sweep = sweep_store.sweeps["basic"]
     from_dir = tmp_path / "from_dir"
-    table4_from_sweep(str(sweep.sweep_dir), ["logger=none"], from_dir)
+    args = (f"from_sweep={sweep.sweep_dir}", f"out_dir={from_dir}", "logger=none")
+    table4_in_process(monkeypatch, tmp_path, *args)
     table = json.loads((from_dir / "table4.json").read_text())
     assert table[sweep.algorithm]["seeds"] == [0, 1]
     assert table[sweep.algorithm]["train_avg_reward"]["n"] == 2
     from_mlflow = tmp_path / "from_mlflow"
     store = f"logger.store_dir={sweep_store.root / 'store'}"
-    table4_from_sweep(sweep_store.experiment, [store, "logger=none"], from_mlflow)
+    from_mlflow_args = (f"from_sweep={sweep_store.experiment}", f"out_dir={from_mlflow}")
+    table4_in_process(monkeypatch, tmp_path, *from_mlflow_args, store, "logger=none")
     table = json.loads((from_mlflow / "table4.json").read_text())
     for sweep in sweep_store.sweeps.values():
         assert table[sweep.algorithm]["runs"] == len(sweep_store.seeds)
@@ -268,8 +265,9 @@ def bad_input_cases(tmp: Path) -> dict[str, tuple[list[str], str]]:
     return {
         "unknown algorithm": (
             ["preset=quick", "methods=[ddpg,sac]", f"out_dir={out}"],
-            "table4.methods[1]: 'sac' is not one of ddpg, a2c, astar",
+            "methods[1]: Invalid value 'sac', expected one of [ddpg, a2c, astar]",
         ),
+        "a seed chosen by hand": (["seed=3", f"out_dir={out}"], "seed: chosen by usv-table4"),
         "unreachable goal": (
             ["preset=quick", "map=file", f"map.path={map_path}", f"out_dir={out}"],
             "map.goal: [50, 30] is unreachable",
@@ -283,14 +281,19 @@ def bad_input_cases(tmp: Path) -> dict[str, tuple[list[str], str]]:
 
 
 @pytest.mark.parametrize(
-    "case", ["unknown algorithm", "unreachable goal", "empty sweep folder", "no such experiment"]
+    "case",
+    [
+        "unknown algorithm",
+        "a seed chosen by hand",
+        "unreachable goal",
+        "empty sweep folder",
+        "no such experiment",
+    ],
 )
-def test_bad_input_exits_2_with_one_line(case, tmp_path, capsys):
-    from usv_rl.table4 import cli
-
+def test_bad_input_exits_2_with_one_line(case, tmp_path, capsys, monkeypatch):
     args, expected = bad_input_cases(tmp_path)[case]
     with pytest.raises(SystemExit) as exit_info:
-        cli([*args, "logger=none"])
+        table4_in_process(monkeypatch, tmp_path, *args, "logger=none")
     assert exit_info.value.code == 2
     lines = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
     assert len(lines) == 1 and lines[0].startswith("error: "), lines

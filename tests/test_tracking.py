@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import pickle
 import subprocess
@@ -231,7 +232,9 @@ def test_relative_store_dir_gives_absolute_sqlite_uri(
 )
 def test_bad_config_is_a_user_error(changes: dict, field_name: str) -> None:
     with pytest.raises(UsvConfigError, match=field_name):
-        make_logger(OmegaConf.merge(OmegaConf.structured(LoggerConfig), changes))
+        make_logger({**dataclasses.asdict(LoggerConfig()), **changes})
+    with pytest.raises(UsvConfigError, match=field_name):
+        make_logger(dataclasses.replace(LoggerConfig(), **changes))
 
 
 def test_unknown_field_is_a_user_error() -> None:

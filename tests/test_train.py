@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -12,33 +11,25 @@ from pathlib import Path
 
 import pytest
 import torch
+from conftest import run_in_process, sandbox_env
 
-REPO = Path(__file__).resolve().parent.parent
-SMOKE = [
-    "budget=smoke",
-    "algo.num_envs=4",
-    "algo.frames_per_batch=256",
-    "algo.init_random_frames=512",
-    "algo.batch_size=64",
-    "algo.buffer_size=8192",
-    "algo.utd_ratio=0.05",
-]
+SMOKE = ["budget=smoke", "algo=ddpg_smoke", "env.max_steps=100"]
 
 
 def cli_env(tmp_path: Path) -> dict[str, str]:
-    env = dict(os.environ)
-    env["PYTHONPATH"] = str(REPO)
-    env["MLFLOW_DISABLE_TELEMETRY"] = "true"
-    env.pop(os.environ.get("USV_RL_PARENT_RUN_ID", "USV_RL_PARENT_RUN_ID"), None)
-    env["HOME"] = str(tmp_path)
-    return env
+    return sandbox_env(tmp_path)
+
+
+def test_cli_env_drops_a_parent_run_id_of_the_caller(tmp_path, monkeypatch):
+    monkeypatch.setenv("USV_RL_PARENT_RUN_ID", "0123abcd")
+    assert "USV_RL_PARENT_RUN_ID" not in cli_env(tmp_path)
 
 
 def train_cli(tmp_path: Path, *overrides: str, **kwargs) -> subprocess.CompletedProcess:
     args = [
         sys.executable,
         "-m",
-        "usv_rl.train",
+        "usv_rl.apps.train",
         *SMOKE,
         f"logger.store_dir={tmp_path / 'store'}",
         *overrides,
@@ -54,7 +45,26 @@ def smoke_run(tmp_path_factory):
     run_dir = tmp / "run"
     result = train_cli(tmp, f"hydra.run.dir={run_dir}", timeout=300)
     assert result.returncode == 0, result.stderr[-3000:]
-    return tmp, run_dir
+    return tmp, run_dir, result
+
+
+def test_a_run_ends_with_its_folder_figures_and_the_mlflow_command(smoke_run):
+    tmp, run_dir, result = smoke_run
+    lines = result.stdout.splitlines()
+    assert f"run directory: {run_dir.resolve()}" in lines
+    record = json.loads((run_dir / "eval.json").read_text())["paper"]
+    shown = [line for line in lines if line.strip().startswith("paper (")]
+    assert shown == [
+        f"  paper ({record['episodes']} episodes): success {record['success_rate']:.2f}, path "
+        + ("-" if record["path_length_m"] is None else f"{record['path_length_m']:.0f} m")
+        + ", turns "
+        + ("-" if record["turns"] is None else f"{record['turns']:.1f}")
+        + f", collisions {record['collisions']:.2f}"
+    ]
+    store = (tmp / "store" / "mlflow.db").resolve()
+    assert any(line.endswith(f"mlflow ui --backend-store-uri sqlite:///{store}") for line in lines)
+    # progress and results only: the prioritized sampler's numpy DeprecationWarning is silenced
+    assert "DeprecationWarning" not in result.stderr
 
 
 def client_for(tmp: Path):
@@ -64,7 +74,7 @@ def client_for(tmp: Path):
 
 
 def test_smoke_training_logs_a_complete_mlflow_run(smoke_run):
-    tmp, run_dir = smoke_run
+    tmp, run_dir, _ = smoke_run
     client = client_for(tmp)
     experiment = client.get_experiment_by_name("usv-rl")
     (run,) = client.search_runs([experiment.experiment_id])
@@ -107,7 +117,7 @@ def test_smoke_training_logs_a_complete_mlflow_run(smoke_run):
 
 
 def test_resume_continues_the_same_run_and_step_counter(smoke_run, tmp_path):
-    tmp, run_dir = smoke_run
+    tmp, run_dir, _ = smoke_run
     client = client_for(tmp)
     (run,) = client.search_runs([client.get_experiment_by_name("usv-rl").experiment_id])
     resumed_dir = tmp / "resumed"
@@ -132,7 +142,7 @@ def test_sigint_saves_a_checkpoint_and_marks_the_run_killed(tmp_path):
     args = [
         sys.executable,
         "-m",
-        "usv_rl.train",
+        "usv_rl.apps.train",
         *SMOKE,
         "budget.total_frames=1000000",
         f"logger.store_dir={tmp_path / 'store'}",
@@ -154,54 +164,71 @@ def test_sigint_saves_a_checkpoint_and_marks_the_run_killed(tmp_path):
     assert client.get_metric_history(run.info.run_id, "frames")  # metrics logged before survive
 
 
+def test_a_bad_value_through_the_console_script_exits_2_with_one_line(tmp_path):
+    result = train_cli(tmp_path, "algo.actor_lr=fast", "logger=none", timeout=120)
+    assert result.returncode == 2, result.stderr[-2000:]
+    lines = [line for line in result.stderr.splitlines() if line.strip()]
+    assert lines == [
+        "error: algo.actor_lr: Value 'fast' of type 'str' could not be converted to Float"
+        " (Error merging override algo.actor_lr=fast)"
+    ]
+
+
 @pytest.mark.parametrize(
     ("override", "message"),
     [
-        ("algo.actor_lr=fast", "algo.actor_lr=fast"),
-        ("algo.bogus=1", "algo.bogus"),
-        ("algo=sac", "algo/sac"),
+        ("algo.actor_lr=fast", "algo.actor_lr: Value 'fast'"),
+        ("algo.bogus=1", "algo.bogus: Key 'bogus' not in 'DDPGConfig'"),
+        ("algo=sac", "Could not find 'algo/sac'"),
         ("resume=/no/such/checkpoint.pt", "resume: '/no/such/checkpoint.pt'"),
-        ("algo.replay=lifo", "algo.replay: 'lifo'"),
+        ("algo.replay=lifo", "algo.replay: Invalid value 'lifo', expected one of [uniform,"),
+        ("budget.checkpoint_every=0", "budget.checkpoint_every: 0 must be >= 1"),
+        ("device=tpu", "device: 'tpu' is not supported yet"),
     ],
 )
-def test_bad_config_values_exit_2_with_one_line(tmp_path, override, message):
-    result = train_cli(tmp_path, override, "logger=none", timeout=120)
-    assert result.returncode == 2, result.stderr[-2000:]
-    lines = [line for line in result.stderr.splitlines() if line.startswith("error:")]
-    assert len(lines) == 1 and message in lines[0], result.stderr[-2000:]
-    assert "Traceback" not in result.stderr
+def test_bad_config_values_exit_2_with_one_line(tmp_path, monkeypatch, capsys, override, message):
+    assert run_in_process(monkeypatch, tmp_path, "train", *SMOKE, override, "logger=none") == 2
+    lines = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error: ") and message in lines[0], lines
+    assert not [path for path in tmp_path.rglob("*") if path.is_file()]  # no run folder left
 
 
-def test_usv_evaluate_scores_a_checkpoint_on_another_map(smoke_run, tmp_path):
-    _, run_dir = smoke_run
+def test_usv_evaluate_scores_a_checkpoint_on_another_map(smoke_run, tmp_path, monkeypatch, capsys):
+    _, run_dir, _ = smoke_run
     out = tmp_path / "e.json"
-    result = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "usv_rl.evaluate",
-            f"checkpoint={run_dir / 'checkpoint.pt'}",
-            "map=cluttered",
-            "episodes=3",
-            f"out={out}",
-        ],
-        cwd=tmp_path,
-        env=cli_env(tmp_path),
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    assert result.returncode == 0, result.stderr[-2000:]
+    checkpoint = f"checkpoint={run_dir / 'checkpoint.pt'}"
+    args = (checkpoint, "map=cluttered", "episodes=3", f"out={out}")
+    assert run_in_process(monkeypatch, tmp_path, "evaluate", *args) == 0
     record = json.loads(out.read_text())
     assert record["cluttered"]["map"] == "cluttered" and record["cluttered"]["episodes"] == 3
+    assert record["held_out"]["episodes"] == 3
     assert (tmp_path / "trajectories.png").exists()
-    missing = subprocess.run(
-        [sys.executable, "-m", "usv_rl.evaluate", f"checkpoint={tmp_path / 'none.pt'}"],
-        cwd=tmp_path,
-        env=cli_env(tmp_path),
-        capture_output=True,
-        text=True,
-        timeout=120,
+    capsys.readouterr()
+    missing = run_in_process(monkeypatch, tmp_path, "evaluate", f"checkpoint={tmp_path / 'none'}")
+    assert missing == 2
+    assert (
+        capsys.readouterr().err.strip()
+        == f"error: checkpoint: '{tmp_path / 'none'}' does not exist"
     )
-    assert missing.returncode == 2 and "checkpoint:" in missing.stderr
-    assert "Traceback" not in missing.stderr
+
+
+def test_usv_evaluate_sweeps_maps(smoke_run, tmp_path, monkeypatch):
+    from usv_rl.apps.evaluate import cli
+
+    _, run_dir, _ = smoke_run
+    sweep = tmp_path / "sweep"
+    monkeypatch.chdir(tmp_path)
+    args = [
+        "-m",
+        f"checkpoint={run_dir / 'checkpoint.pt'}",
+        "map=harbor,channel",
+        "episodes=1",
+        "env.max_steps=60",
+        "out=${hydra:runtime.output_dir}/e.json",
+        f"hydra.sweep.dir={sweep}",
+    ]
+    monkeypatch.setattr(sys, "argv", ["usv-evaluate", *args])
+    cli()
+    for job, name in enumerate(("harbor", "channel")):
+        record = json.loads((sweep / str(job) / "e.json").read_text())
+        assert record[name]["episodes"] == 1 and record["held_out"]["episodes"] == 1

@@ -1,80 +1,24 @@
-"""usv-rl: a TorchRL experiment framework for USV path planning."""
+"""usv-rl: a TorchRL experiment framework for USV path planning.
+
+``usv_rl.compose(overrides)`` is the config the apps see, ``usv_rl.make_env(cfg, batch_size)``
+the batched env. Both load on first use, so importing a submodule (``usv_rl.geometry``, ...)
+pulls in nothing else. The gymnasium view registers itself with ``import usv_rl.gym_adapter``.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from typing import TYPE_CHECKING
-
-if TYPE_CHECKING:
-    from omegaconf import DictConfig
-    from torchrl.envs import TransformedEnv
-
-    from usv_rl.maps import Map
+from typing import Any
 
 __all__ = ["compose", "make_env"]
 
 
-def compose(overrides: Sequence[str] = ()) -> DictConfig:
-    """The composed config the apps see, from ``conf/`` and Hydra overrides."""
-    from usv_rl.config import compose as _compose
+def __getattr__(name: str) -> Any:
+    if name == "compose":
+        from usv_rl.config import compose
 
-    return _compose(list(overrides))
+        return compose
+    if name == "make_env":
+        from usv_rl.env import make_env
 
-
-def make_env(
-    cfg: DictConfig,
-    batch_size: int = 1,
-    device: str = "cpu",
-    seed: int | None = None,
-    maps: Sequence[Map] | None = None,
-) -> TransformedEnv:
-    """The batched USV env of ``cfg`` with its observation, step-counter and reward-sum transforms.
-
-    ``maps`` overrides the map pool built from ``cfg.map`` (for evaluation on held-out maps).
-    """
-    from omegaconf import OmegaConf
-    from torchrl.envs import Compose, InitTracker, RewardSum, StepCounter, TransformedEnv
-
-    from usv_rl.env import USVEnv
-    from usv_rl.maps import map_pool
-    from usv_rl.transforms import USVObservation
-
-    env_cfg = OmegaConf.to_object(cfg.env)  # the dataclass, so its own checks run
-    reward_cfg = OmegaConf.to_object(cfg.reward)
-    if maps is None:
-        maps = map_pool(cfg.map, cfg.map.pool_size, cfg.map.seed)
-    base = USVEnv(
-        maps,
-        env_cfg,
-        reward_cfg,
-        batch_size=batch_size,
-        resample=cfg.map.resample,
-        device=device,
-        seed=cfg.seed if seed is None else seed,
-    )
-    observation = USVObservation(
-        base.map_size_cells,
-        env_cfg.max_range_cells,
-        env_cfg.n_rays,
-        components=list(env_cfg.observation),
-        velocity_scale_mps=env_cfg.fossen.u_max_mps,
-        compiled=env_cfg.compiled_step,
-    )
-    transforms = Compose(
-        observation,
-        StepCounter(max_steps=env_cfg.max_steps),
-        InitTracker(),
-        RewardSum(),
-    )
-    return TransformedEnv(base, transforms)
-
-
-def _register_gym() -> None:
-    try:
-        from usv_rl.gym_adapter import register
-    except ImportError:  # gymnasium missing: the TorchRL env still works
-        return
-    register()
-
-
-_register_gym()
+        return make_env
+    raise AttributeError(f"module 'usv_rl' has no attribute {name!r}")

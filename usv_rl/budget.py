@@ -1,29 +1,35 @@
-"""How long to train and how to evaluate afterwards (``conf/budget/*.yaml``)."""
+"""How long to train and how to evaluate (``conf/budget/*.yaml``); the defaults are
+``budget=default``: what reaches the learning target fastest on a 2-core CPU (see README)."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+from usv_rl.fields import check_fields, ranged
+
 
 @dataclass
 class BudgetConfig:
-    """Training length, checkpoint cadence and the final greedy evaluation."""
+    """Training length, checkpoint cadence, greedy checks and the final greedy evaluation."""
 
     name: str = "default"
-    total_frames: int = 60_000  # env frames over all boats
-    max_episodes: int | None = None  # also stop after this many finished episodes (paper: 2000)
-    checkpoint_every: int = 25  # iterations
-    eval_episodes: int = 20  # greedy episodes on the training map, start jittered
-    eval_maps: int = 20  # held-out random maps, one greedy episode each (0: skip)
-    eval_map_seed: int = 10_000  # seed of the held-out maps; training pools use map.seed
-    eval_every: int = 0  # iterations between greedy checks on the training map (0: never)
-    check_seed_offset: int = 100_000  # checks draw their jittered starts from seed + this
-    stop_when_solved: bool = False  # stop at the first greedy check that meets the target:
-    solved_success_rate: float = 0.95  # ... at least this success rate,
-    solved_path_ratio: float = 1.10  # ... mean path within this factor of the shortest path,
-    solved_max_turns: float = 3.0  # ... and at most this many turns (the paper's DDPG: 3)
-    eval_start_jitter_cells: float = 1.0
-    eval_start_heading_jitter_deg: float = 10.0
+    total_frames: int = ranged(100_000, ge=1)  # env frames over all boats, at most
+    max_episodes: int | None = ranged(None, ge=1)  # also stop after this many episodes (paper)
+    checkpoint_every: int = ranged(25, ge=1)  # iterations
+    eval_episodes: int = ranged(20, ge=1)  # greedy episodes on the training map, start jittered
+    eval_maps: int = ranged(20, ge=0)  # held-out random maps, one greedy episode each (0: skip)
+    eval_map_seed: int = ranged(10_000, ge=0, le=2**32 - 1)  # seed of the held-out maps
+    eval_every: int = ranged(5, ge=0)  # iterations between greedy checks (0: never)
+    check_seed_offset: int = ranged(100_000, ge=0)  # checks draw their starts from seed + this
+    stop_when_solved: bool = True  # stop at the first greedy check that meets the target:
+    solved_success_rate: float = ranged(0.95, ge=0, le=1)  # ... at least this success rate,
+    solved_path_ratio: float = ranged(1.10, ge=1)  # ... mean path within this factor of the bound,
+    solved_max_turns: float = ranged(3.0, ge=0)  # ... and at most this many turns (paper: 3)
+    eval_start_jitter_cells: float = ranged(1.0, ge=0)
+    eval_start_heading_jitter_deg: float = ranged(10.0, ge=0, le=180)
     # torch threads per job; 0 leaves the default. One thread is much faster here: with two
     # threads on two shared cores, OpenMP barriers made a 256x256 MLP update 20x slower.
-    threads: int = 1
+    threads: int = ranged(1, ge=0)
+
+    def __post_init__(self) -> None:
+        check_fields(self, "budget")

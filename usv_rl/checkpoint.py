@@ -11,7 +11,7 @@ import torch
 from usv_rl.errors import UsvConfigError
 
 CHECKPOINT_NAME = "checkpoint.pt"
-CHECKPOINT_TAG = "usv_rl.checkpoint"
+TRAINING_KEYS = ("agent", "counters", "history", "config")  # what every training writes
 
 
 def save_checkpoint(path: str | Path, **state: Any) -> Path:
@@ -25,30 +25,19 @@ def save_checkpoint(path: str | Path, **state: Any) -> Path:
 
 
 def load_checkpoint(path: str | Path) -> dict[str, Any]:
-    """Load a checkpoint written by :func:`save_checkpoint`."""
+    """Load a training checkpoint written by :func:`save_checkpoint`."""
     path = Path(path)
     if not path.is_file():
         raise UsvConfigError(f"checkpoint: {str(path)!r} does not exist")
     try:
-        return torch.load(path, map_location="cpu", weights_only=False)
+        state = torch.load(path, map_location="cpu", weights_only=False)
     except Exception as err:  # a truncated or foreign file
         raise UsvConfigError(
             f"checkpoint: {str(path)!r} is not a usv-rl checkpoint ({err})"
         ) from None
-
-
-def find_checkpoint(resume: str, logger_cfg: Any) -> Path:
-    """``resume`` is a checkpoint file, a run folder holding one, or an MLflow run id."""
-    candidate = Path(str(resume))
-    if candidate.is_dir():
-        candidate = candidate / CHECKPOINT_NAME
-    if candidate.is_file():
-        return candidate
-    if candidate.suffix or os.sep in str(resume):
-        raise UsvConfigError(f"resume: {str(resume)!r} is not a checkpoint file or run folder")
-    from usv_rl.tracking import checkpoint_path_of_run
-
-    path = checkpoint_path_of_run(logger_cfg, str(resume))
-    if path is None or not Path(path).is_file():
-        raise UsvConfigError(f"resume: no checkpoint found for MLflow run {str(resume)!r}")
-    return Path(path)
+    missing = [key for key in TRAINING_KEYS if not isinstance(state, dict) or key not in state]
+    if missing:
+        raise UsvConfigError(
+            f"checkpoint: {str(path)!r} is not a usv-rl training checkpoint (no {missing[0]!r})"
+        )
+    return state

@@ -1,25 +1,43 @@
-"""Structured configs: one dataclass schema per Hydra group, registered in Hydra's ConfigStore.
+"""The config: each app's schema, composition from ``conf/``, and the apps' one error rule.
 
-The schemas live beside the code they configure (``maps.MapConfig``, ``env.EnvConfig``, ...);
-this module only assembles them, so a wrong type or an unknown key fails when Hydra composes.
+The group schemas live beside the code they configure (``map_config.MapConfig``,
+``env.EnvConfig``, ``algos.ddpg.DDPGConfig``, ...) and hold every default; a YAML option in
+``conf/<group>/`` states only what makes it that option. This module adds the top-level schema of
+each app, registers them all in Hydra's ConfigStore, and composes. :func:`hydra_app` makes a task
+function a console script whose user errors, composition errors included, print one line and exit
+with status 2.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import functools
+import logging
+import os
+import shutil
+import sys
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import hydra
 from hydra.core.config_store import ConfigStore
-from omegaconf import MISSING, DictConfig
+from hydra.core.global_hydra import GlobalHydra
+from hydra.core.hydra_config import HydraConfig
+from hydra.errors import HydraException
+from omegaconf import MISSING, DictConfig, OmegaConf
+from omegaconf.errors import OmegaConfBaseException
 
 from usv_rl.algos.a2c import A2CConfig
 from usv_rl.algos.ddpg import DDPGConfig
 from usv_rl.budget import BudgetConfig
 from usv_rl.env import EnvConfig
-from usv_rl.maps import MapConfig
+from usv_rl.errors import UsvConfigError
+from usv_rl.fields import check_fields, ranged, user_error
+from usv_rl.map_config import MapConfig
+from usv_rl.planners.sailing import PlannerConfig
+from usv_rl.report import Method
 from usv_rl.rewards import RewardConfig
-from usv_rl.table4 import Table4Config
 from usv_rl.tracking import LoggerConfig
 
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
@@ -27,42 +45,184 @@ CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 
 @dataclass
 class Config:
-    """The top-level config every app composes (``conf/config.yaml``)."""
+    """What ``usv-train`` composes (``conf/config.yaml``); every app starts from it."""
 
     map: MapConfig = MISSING
     env: EnvConfig = MISSING
     reward: RewardConfig = MISSING
     logger: LoggerConfig = MISSING
-    algo: Any = MISSING  # DDPGConfig | A2CConfig, checked by the algo file's own schema
+    algo: Any = MISSING  # DDPGConfig | A2CConfig: the algo option's own schema
     budget: BudgetConfig = MISSING
-    seed: int = 0
+    seed: int = ranged(0, ge=0, le=2**32 - 1)
     device: str = "cpu"
     resume: str | None = None  # checkpoint file, run folder or MLflow run id to continue
-    run_dir: str | None = None  # output folder outside Hydra (None: Hydra's run dir)
-    table4: Table4Config | None = None  # usv-table4 only (conf/experiment/table4.yaml)
+
+    def __post_init__(self) -> None:
+        check_fields(self, "")
+        if self.device != "cpu":
+            raise UsvConfigError(f"device: {self.device!r} is not supported yet; only 'cpu' is")
+
+
+@dataclass
+class EvaluateConfig(Config):
+    """``usv-evaluate`` (``conf/evaluate.yaml``): a checkpoint scored on any map."""
+
+    checkpoint: str = MISSING  # checkpoint file written by usv-train
+    episodes: int = ranged(20, ge=1)  # greedy episodes on the map, and held-out maps
+    out: str | None = None  # eval.json path; None: eval_checkpoint.json beside the checkpoint
+
+
+@dataclass
+class PlanConfig(Config):
+    """``usv-plan`` (``conf/plan.yaml``): plan, sail and score a reference planner."""
+
+    planner: PlannerConfig = MISSING
+    episodes: int = ranged(1, ge=1)  # random maps to plan on (map=random only)
+    out: str | None = None  # JSON record; None: outputs/plan/<map>_<planner>.json
+    picture: str | None = None  # PNG; None: beside the JSON record
+
+
+@dataclass
+class Table4Config(Config):
+    """``usv-table4`` (``conf/table4.yaml``): which methods and seeds Table 4 compares."""
+
+    planner: PlannerConfig = MISSING
+    methods: list[Method] = field(default_factory=lambda: list(Method))
+    seeds: list[int] = ranged(factory=lambda: [0, 1, 2, 3, 4], ge=0, le=2**32 - 1)
+    smooth: int = ranged(25, ge=1)  # moving-average window (episodes) of Figure 5's curves
+    algo_options: dict[str, str] = field(default_factory=dict)  # method -> algo option
+    out_dir: str = "outputs/table4/${now:%Y-%m-%d_%H-%M-%S}"  # also Hydra's run dir
+    from_sweep: str | None = None  # aggregate a folder or MLflow experiment instead of running
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not self.methods or len(set(self.methods)) != len(self.methods):
+            methods = [str(m) for m in self.methods]
+            raise UsvConfigError(f"methods: {methods} must be distinct, at least one")
+        if not self.seeds or len(set(self.seeds)) != len(self.seeds):
+            raise UsvConfigError(f"seeds: {list(self.seeds)} must be distinct, at least one")
+
+
+SCHEMAS = {
+    "config_schema": Config,
+    "evaluate_schema": EvaluateConfig,
+    "plan_schema": PlanConfig,
+    "table4_schema": Table4Config,
+}
+# The algo node is typed by its option (the top-level schemas type every other group's node).
+ALGO_SCHEMAS = {"ddpg_schema": DDPGConfig, "a2c_schema": A2CConfig}
 
 
 def register_configs() -> None:
-    """Register every group's schema as ``<group>/schema`` (idempotent)."""
-    cs = ConfigStore.instance()
-    cs.store(name="config_schema", node=Config)
-    cs.store(group="map", name="schema", node=MapConfig)
-    cs.store(group="env", name="schema", node=EnvConfig)
-    cs.store(group="reward", name="schema", node=RewardConfig)
-    cs.store(group="logger", name="schema", node=LoggerConfig)
-    cs.store(group="budget", name="schema", node=BudgetConfig)
-    cs.store(group="algo", name="ddpg_schema", node=DDPGConfig)
-    cs.store(group="algo", name="a2c_schema", node=A2CConfig)
+    """Register every schema in Hydra's ConfigStore (idempotent)."""
+    store = ConfigStore.instance()
+    for name, node in SCHEMAS.items():
+        store.store(name=name, node=node)
+    for name, node in ALGO_SCHEMAS.items():
+        store.store(group="algo", name=name, node=node)
 
 
-def compose(overrides: list[str] | tuple[str, ...] = (), config_name: str = "config") -> DictConfig:
-    """The config the apps see, composed from ``conf/`` with Hydra overrides."""
-    from hydra import compose as hydra_compose
-    from hydra import initialize_config_dir
-    from hydra.core.global_hydra import GlobalHydra
-
+def compose(
+    overrides: Sequence[str] = (), config_name: str = "config", *, validate: bool = True
+) -> DictConfig:
+    """The config an app sees, composed from ``conf/`` with Hydra overrides; with ``validate``
+    every schema's checks have run. Any error is one :class:`UsvConfigError` line."""
     register_configs()
-    if GlobalHydra.instance().is_initialized():
-        GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        return hydra_compose(config_name=config_name, overrides=list(overrides))
+    try:
+        if GlobalHydra.instance().is_initialized():  # inside a running app: its conf/ search path
+            cfg = hydra.compose(config_name=config_name, overrides=list(overrides))
+        else:
+            with hydra.initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+                cfg = hydra.compose(config_name=config_name, overrides=list(overrides))
+        if validate:
+            OmegaConf.to_object(cfg)
+    except (HydraException, OmegaConfBaseException) as err:
+        raise user_error(err) from None
+    return cfg
+
+
+def with_overrides(saved: Mapping[str, Any], overrides: Sequence[str], config_name: str) -> Any:
+    """A saved (resolved) config with command-line overrides applied: every value that the
+    overrides change in a composition of ``config_name`` is set in ``saved`` (keys outside
+    ``saved``'s top level, such as an app's own options, are left out)."""
+    base = _leaves(OmegaConf.to_container(compose([], config_name, validate=False)))
+    changed = _leaves(
+        OmegaConf.to_container(compose(overrides, config_name, validate=False), resolve=True)
+    )
+    cfg = OmegaConf.create(dict(saved))
+    for key, value in changed.items():
+        if key.split(".")[0] in cfg and (key not in base or base[key] != value):
+            OmegaConf.update(cfg, key, value, merge=False)
+    return cfg
+
+
+def _leaves(node: Any, prefix: str = "") -> dict[str, Any]:
+    """Dotted keys of every non-mapping value of a nested dict (lists are values)."""
+    if not isinstance(node, Mapping):
+        return {prefix: node}
+    found: dict[str, Any] = {}
+    for key, value in node.items():
+        found.update(_leaves(value, f"{prefix}{key}" if not prefix else f"{prefix}.{key}"))
+    return found
+
+
+def _remove_if_unused(run_dir: Path) -> None:
+    """Delete a run folder that holds nothing but Hydra's own files (``.hydra/``, empty logs),
+    so that a run refused for a user error leaves no folder behind."""
+    if not run_dir.is_dir() or run_dir.resolve() == Path.cwd().resolve():
+        return
+    for path in run_dir.rglob("*"):
+        ours = ".hydra" in path.relative_to(run_dir).parts
+        empty_log = path.suffix == ".log" and path.stat().st_size == 0
+        if path.is_file() and not (ours or empty_log):
+            return
+    shutil.rmtree(run_dir)
+
+
+def exit_with(err: UsvConfigError) -> None:
+    """Print the one line of a user error and exit with status 2."""
+    print(f"error: {err}", file=sys.stderr)
+    sys.exit(2)
+
+
+def hydra_app(config_name: str) -> Callable[[Callable[[DictConfig], Any]], Callable[[], None]]:
+    """Make ``task(cfg)`` a console script: a Hydra app over ``conf/<config_name>.yaml`` (so
+    ``--help``, ``--cfg job``, ``-m`` and ``hydra.*`` overrides work) whose user errors, bad
+    overrides and schema checks included, print one line and exit with status 2."""
+
+    def decorate(task: Callable[[DictConfig], Any]) -> Callable[[], None]:
+        @functools.wraps(task)
+        def job(cfg: DictConfig) -> Any:
+            try:
+                OmegaConf.to_object(cfg)  # every schema's checks, before any work
+                return task(cfg)
+            except (UsvConfigError, OmegaConfBaseException) as err:
+                _remove_if_unused(Path(HydraConfig.get().runtime.output_dir))
+                exit_with(err if isinstance(err, UsvConfigError) else user_error(err))
+
+        main = hydra.main(config_path=str(CONF_DIR), config_name=config_name, version_base="1.3")
+        app = main(job)
+
+        def cli() -> None:
+            register_configs()
+            # The console shows progress and results: no INFO lines from torchrl or MLflow.
+            logging.getLogger("torchrl").setLevel(logging.WARNING)
+            os.environ.setdefault("MLFLOW_LOGGING_LEVEL", "WARNING")
+            previous = os.environ.get("HYDRA_FULL_ERROR")
+            os.environ["HYDRA_FULL_ERROR"] = "1"  # Hydra raises composition errors, not prints
+            try:
+                app()
+            except (HydraException, OmegaConfBaseException) as err:
+                exit_with(user_error(err))
+            except UsvConfigError as err:
+                exit_with(err)
+            finally:
+                if previous is None:
+                    os.environ.pop("HYDRA_FULL_ERROR", None)
+                else:
+                    os.environ["HYDRA_FULL_ERROR"] = previous
+
+        cli.__doc__ = task.__doc__
+        return cli
+
+    return decorate

@@ -2,7 +2,7 @@
 
 Kinematic step (section 3.3, eq. 17), positions in cells, headings in radians from +x (CCW):
     dpsi = steer * max_turn,   psi' = wrap(psi + dpsi),   p' = p + d * (cos psi', sin psi')
-    d = step_cells, or with speed control step_cells * (f_min + (1 - f_min) * (speed + 1) / 2)
+    d = step_cells, or with a speed command step_cells * (f_min + (1 - f_min) * (speed + 1) / 2)
 
 Fossen 3-DOF model, eta = (x, y, psi) in metres/radians (world), nu = (u, v, r) relative to water:
     (9)  eta_dot = R(psi) nu + V_c          (the current V_c advects the boat; nu is relative)
@@ -39,6 +39,7 @@ from dataclasses import dataclass
 import torch
 
 from usv_rl.errors import UsvConfigError
+from usv_rl.fields import check_fields, ranged
 
 # ----------------------------------------------------------------------------- helpers
 
@@ -55,12 +56,6 @@ def speed_fraction(speed: torch.Tensor, min_speed_fraction: float) -> torch.Tens
     return min_speed_fraction + (1.0 - min_speed_fraction) * (speed + 1.0) / 2.0
 
 
-def _check(ok: bool, where: str, field: str, value: object, rule: str) -> None:
-    """Raise a one-line UsvConfigError naming the field and the value when ``ok`` is false."""
-    if not ok:
-        raise UsvConfigError(f"{where}.{field}: {value!r} {rule}")
-
-
 # ----------------------------------------------------------------------------- kinematic model
 
 
@@ -68,31 +63,12 @@ def _check(ok: bool, where: str, field: str, value: object, rule: str) -> None:
 class KinematicParams:
     """The paper's grid step: turn by steer * max_turn, then advance a fixed distance."""
 
-    max_turn_deg: float = 30.0  # steering authority per step (the paper's +-30 deg)
-    step_cells: float = 5.0  # distance per step: 5 cells = 25 m at 5 m/cell
-    speed_control: bool = False  # when true the second action component scales the distance
-    min_speed_fraction: float = 0.2  # distance fraction at speed = -1
+    max_turn_deg: float = ranged(30.0, gt=0, le=180)  # steering authority per step (+-30 deg)
+    step_cells: float = ranged(5.0, gt=0)  # distance per step: 5 cells = 25 m at 5 m/cell
+    min_speed_fraction: float = ranged(0.2, ge=0, le=1)  # distance fraction at speed = -1
 
     def __post_init__(self) -> None:
-        self.validate()
-
-    def validate(self, where: str = "kinematic") -> None:
-        """Raise UsvConfigError for out-of-range fields."""
-        _check(
-            0.0 < self.max_turn_deg <= 180.0,
-            where,
-            "max_turn_deg",
-            self.max_turn_deg,
-            "must be in (0, 180]",
-        )
-        _check(self.step_cells > 0.0, where, "step_cells", self.step_cells, "must be > 0")
-        _check(
-            0.0 <= self.min_speed_fraction <= 1.0,
-            where,
-            "min_speed_fraction",
-            self.min_speed_fraction,
-            "must be in [0, 1]",
-        )
+        check_fields(self, "env.kinematic")
 
 
 def kinematic_step(
@@ -102,13 +78,15 @@ def kinematic_step(
     speed: torch.Tensor | None,
     p: KinematicParams,
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Turn then advance along the new heading; returns (position [N,2], heading [N], dpsi [N])."""
+    """Turn then advance along the new heading; returns (position [N,2], heading [N], dpsi [N]).
+
+    ``speed`` None: every step at full length (the paper's fixed step)."""
     dpsi = steer.clamp(-1.0, 1.0) * math.radians(p.max_turn_deg)
     new_heading = wrap_angle(heading + dpsi)
-    if p.speed_control and speed is not None:
-        distance = p.step_cells * speed_fraction(speed, p.min_speed_fraction)
-    else:
+    if speed is None:
         distance = torch.full_like(heading, p.step_cells)
+    else:
+        distance = p.step_cells * speed_fraction(speed, p.min_speed_fraction)
     direction = torch.stack((torch.cos(new_heading), torch.sin(new_heading)), dim=-1)
     return position + distance.unsqueeze(-1) * direction, new_heading, dpsi
 
@@ -121,96 +99,70 @@ class Fossen3DOFParams:
     """Table 3 vessel, step timing, heading/surge controller and the section-3 disturbances."""
 
     # Table 3 (kg, kg m^2, N s/m, N m s); the coupling terms are zero in the paper.
-    m11: float = 19.0
-    m22: float = 35.2
-    m33: float = 4.2
-    m23: float = 0.0
-    m32: float = 0.0
-    d11: float = 4.0
-    d22: float = 4.0
-    d33: float = 1.0
-    d23: float = 0.0
-    d32: float = 0.0
+    m11: float = ranged(19.0, gt=0)
+    m22: float = ranged(35.2, gt=0)
+    m33: float = ranged(4.2, gt=0)
+    m23: float = ranged(0.0)
+    m32: float = ranged(0.0)
+    d11: float = ranged(4.0, ge=0)
+    d22: float = ranged(4.0, ge=0)
+    d33: float = ranged(1.0, ge=0)
+    d23: float = ranged(0.0)
+    d32: float = ranged(0.0)
     # Timing: one env step = dt_s seconds; 2.5 m/s * 10 s = 25 m = the kinematic 5-cell step.
-    dt_s: float = 10.0
+    dt_s: float = ranged(10.0, gt=0)
     # RK4 sub-steps per env step; the controller runs once per sub-step (0.25 s: a 4 Hz autopilot).
-    n_substeps: int = 40
+    n_substeps: int = ranged(40, ge=1)
     # Controller. Surge: tau_u = d11 u_ref + m11 kp_surge (u_ref - u). Heading:
     # tau_r = m33 (kp_heading e - kd_heading r) [+ cancellation of the C/D yaw terms], e wrapped.
-    u_max_mps: float = 2.5  # surge reference at full speed
-    min_speed_fraction: float = 0.2  # surge reference at speed = -1, as a fraction of u_max
-    max_turn_deg: float = 30.0  # heading reference = heading at step start + steer * max_turn
-    kp_surge: float = 0.5  # 1/s
-    kp_heading: float = 6.0  # 1/s^2; the P-only loop leaves ~1.3 deg offset against tau_wr
-    kd_heading: float = 5.0  # 1/s; ZOH needs kd_heading * dt_s / n_substeps < 2
+    u_max_mps: float = ranged(2.5, gt=0)  # surge reference at full speed
+    min_speed_fraction: float = ranged(0.2, ge=0, le=1)  # surge reference at speed = -1
+    max_turn_deg: float = ranged(30.0, gt=0, le=180)  # heading ref = heading + steer * max_turn
+    kp_surge: float = ranged(0.5, ge=0)  # 1/s
+    kp_heading: float = ranged(6.0, ge=0)  # 1/s^2; the P-only loop leaves ~1.3 deg against tau_wr
+    kd_heading: float = ranged(5.0, ge=0)  # 1/s; ZOH needs kd_heading * dt_s / n_substeps < 2
     # With Table 3's tiny yaw inertia (m33 = 4.2) the Munk moment (m22 - m11) u v makes the hull
     # strongly yaw-unstable at 2.5 m/s (open-loop pole ~ +3.6 1/s), so by default the heading
     # loop also cancels the model's yaw coupling and damping terms (feedback linearisation).
     yaw_compensation: bool = True
-    tau_u_max: float = 20.0  # N (2x the 10 N needed to hold 2.5 m/s)
-    tau_r_max: float = 50.0  # N m (holds the ~25 N m Munk moment of a full-speed 3 deg/s turn)
-    # Disturbances (section 3); `disturbances` is a master switch for all three.
-    disturbances: bool = True
+    tau_u_max: float = ranged(20.0, gt=0)  # N (2x the 10 N needed to hold 2.5 m/s)
+    tau_r_max: float = ranged(50.0, gt=0)  # N m (holds the ~25 N m Munk moment of a 3 deg/s turn)
+    # Disturbances (section 3): `disturbances` is the master switch (off: the calm model of
+    # env=fossen3dof; +experiment=dynamic_disturbed turns it on); each one can be switched off.
+    disturbances: bool = False
     wave: bool = True  # tau_w of Table 3, t in seconds
-    wave_gain: float = 1.0
+    wave_gain: float = ranged(1.0, ge=0)
     current: bool = True
-    current_speed_mps: float = 0.5
-    current_toward_deg: float = 180.0  # flows east -> west (toward -x); angles CCW from +x
+    current_speed_mps: float = ranged(0.5, ge=0)
+    current_toward_deg: float = ranged(180.0)  # flows east -> west (toward -x); CCW from +x
     wind: bool = True
-    wind_speed_mps: float = 8.0
-    wind_from_deg: float = 90.0  # from the north, so it blows toward -y
+    wind_speed_mps: float = ranged(8.0, ge=0)
+    wind_from_deg: float = ranged(90.0)  # from the north, so it blows toward -y
     # Wind drag, N per (m/s)^2 (N m per (m/s)^2 for yaw), ~0.5 rho_air C_d A for a ~1 m model
     # boat: 8 m/s abeam gives ~1 N sideways (0.25 m/s sway drift with d22 = 4), the same order as
     # the wave forces; c_n = c_y * 0.13 m (centre of pressure slightly forward of the centre).
-    wind_drag_x: float = 0.005
-    wind_drag_y: float = 0.015
-    wind_drag_n: float = 0.002
+    wind_drag_x: float = ranged(0.005, ge=0)
+    wind_drag_y: float = ranged(0.015, ge=0)
+    wind_drag_n: float = ranged(0.002)
 
     def __post_init__(self) -> None:
-        self.validate()
-
-    def validate(self, where: str = "fossen") -> None:
-        """Raise UsvConfigError for out-of-range fields or a singular/indefinite mass matrix."""
-        for name in ("m11", "m22", "m33", "dt_s", "u_max_mps", "tau_u_max", "tau_r_max"):
-            _check(getattr(self, name) > 0.0, where, name, getattr(self, name), "must be > 0")
-        non_negative = ("d11", "d22", "d33", "kp_surge", "kp_heading", "kd_heading", "wave_gain")
-        non_negative += ("current_speed_mps", "wind_speed_mps", "wind_drag_x", "wind_drag_y")
-        for name in non_negative:
-            _check(getattr(self, name) >= 0.0, where, name, getattr(self, name), "must be >= 0")
-        _check(self.n_substeps >= 1, where, "n_substeps", self.n_substeps, "must be >= 1")
-        _check(
-            0.0 <= self.min_speed_fraction <= 1.0,
-            where,
-            "min_speed_fraction",
-            self.min_speed_fraction,
-            "must be in [0, 1]",
-        )
-        _check(
-            0.0 < self.max_turn_deg <= 180.0,
-            where,
-            "max_turn_deg",
-            self.max_turn_deg,
-            "must be in (0, 180]",
-        )
+        where = "env.fossen"
+        check_fields(self, where)
         det = self.m22 * self.m33 - self.m23 * self.m32
-        _check(det > 0.0, where, "m22*m33-m23*m32", det, "must be > 0 (singular mass matrix)")
+        if not det > 0.0:
+            raise UsvConfigError(f"{where}.m22*m33-m23*m32: {det!r} must be > 0 (singular M)")
         # Necessary conditions for the zero-order-hold loops to be stable at sub-step h.
         h = self.dt_s / self.n_substeps
-        _check(
-            self.kd_heading * h < 2.0,
-            where,
-            "kd_heading",
-            self.kd_heading,
-            f"times the sub-step {h:g} s must be < 2 (raise n_substeps)",
-        )
-        surge_rate = self.kp_surge + self.d11 / self.m11
-        _check(
-            surge_rate * h < 2.0,
-            where,
-            "kp_surge",
-            self.kp_surge,
-            f"(+ d11/m11) times the sub-step {h:g} s must be < 2 (raise n_substeps)",
-        )
+        if not self.kd_heading * h < 2.0:
+            raise UsvConfigError(
+                f"{where}.kd_heading: {self.kd_heading!r} times the sub-step {h:g} s must be < 2"
+                " (raise n_substeps)"
+            )
+        if not (self.kp_surge + self.d11 / self.m11) * h < 2.0:
+            raise UsvConfigError(
+                f"{where}.kp_surge: {self.kp_surge!r} (+ d11/m11) times the sub-step {h:g} s must"
+                " be < 2 (raise n_substeps)"
+            )
 
 
 @functools.lru_cache(maxsize=16)

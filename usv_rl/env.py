@@ -1,162 +1,93 @@
 """The batched USV environment: N boats, each on its own map, stepped with tensor ops only.
 
-The env writes raw keys (positions in cells, headings in radians, ranges in cells, counters);
-the 19-D observation of the paper is built from them by :class:`usv_rl.transforms.USVObservation`.
-Truncation after ``max_steps`` comes from TorchRL's ``StepCounter`` in :func:`usv_rl.make_env`.
+The env keeps the state and writes raw keys (positions in cells, headings in radians, ranges in
+cells, counters); one step is the pure functions of :mod:`usv_rl.step`. The 19-D observation of
+the paper is built from the raw keys by :class:`usv_rl.transforms.USVObservation`, and
+:func:`make_env` wraps both, with TorchRL's step counter (truncation after ``max_steps``),
+init tracker and reward sum, into the env the learners and the evaluation use. One concept,
+the TorchRL env (state, specs, resets, the step's bookkeeping): about 400 lines.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from enum import StrEnum
+from typing import Any
 
 import torch
 from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Binary, Bounded, Categorical, Composite, Unbounded
-from torchrl.envs import EnvBase
+from torchrl.envs import Compose, EnvBase, InitTracker, RewardSum, StepCounter, TransformedEnv
 
-from usv_rl.dynamics import (
-    Fossen3DOFParams,
-    KinematicParams,
-    fossen_step,
-    kinematic_step,
-    wrap_angle,
-)
+from usv_rl.dynamics import Fossen3DOFParams, KinematicParams, fossen_step, wrap_angle
 from usv_rl.errors import UsvConfigError
-from usv_rl.geometry import (
-    ranges_from_lines,
-    ranges_from_lines_compiled,
-    ray_lines,
-    rects_by_side,
-    segment_hits_sides,
-    segment_point_distance,
-)
+from usv_rl.fields import as_schema, check_fields, ranged
+from usv_rl.geometry import ray_lines, rects_by_side
+from usv_rl.map_config import Resample, map_pool
 from usv_rl.maps import Map, stack_obstacles
-from usv_rl.rewards import REWARD_TERMS, RewardConfig, reward_terms
+from usv_rl.rewards import REWARD_TERMS, RewardConfig
+from usv_rl.step import make_step_functions
+from usv_rl.transforms import ObservationComponent, USVObservation
 
 # Steering commands of the paper's discrete action set (section 3.1), as fractions of 30 deg.
 DISCRETE5_STEER = (-1.0, -0.5, 0.0, 0.5, 1.0)
+
+
+class Dynamics(StrEnum):
+    """The motion model."""
+
+    kinematic = "kinematic"  # the paper's step: turn by steer * 30 deg, advance 5 cells
+    fossen3dof = "fossen3dof"  # eqs. (9)-(15), Table 3, with the heading/surge controller
+
+
+class ActionSpace(StrEnum):
+    """What an action is."""
+
+    continuous = "continuous"  # (steer, speed) in [-1, 1]^2
+    discrete5 = "discrete5"  # the paper's 5 steering commands, an index
+
+
+class Collision(StrEnum):
+    """What a collision does."""
+
+    block = "block"  # the paper: the move is undone and penalised, the episode goes on
+    terminate = "terminate"  # the episode ends
 
 
 @dataclass
 class EnvConfig:
     """Motion model, sensor, episode and metric settings (``conf/env/*.yaml``)."""
 
-    dynamics: str = "kinematic"  # kinematic | fossen3dof
+    dynamics: Dynamics = Dynamics.kinematic
     kinematic: KinematicParams = field(default_factory=KinematicParams)
     fossen: Fossen3DOFParams = field(default_factory=Fossen3DOFParams)
-    action_space: str = "continuous"  # continuous (steer, speed in [-1, 1]) | discrete5
+    action_space: ActionSpace = ActionSpace.continuous
     speed_control: bool = False  # false: the speed command is ignored, every step at full speed
-    n_rays: int = 16
-    max_range_cells: float = 60.0
-    goal_radius_cells: float = 5.0
-    max_steps: int = 500
-    collision: str = "block"  # block (paper: the move is undone and penalised) | terminate
-    turn_threshold_deg: float = 10.0
-    start_jitter_cells: float = 0.0  # uniform start offset in [-j, j] per axis at each reset
-    start_heading_jitter_deg: float = 0.0  # uniform start heading offset in [-j, j]
+    n_rays: int = ranged(16, ge=1)
+    max_range_cells: float = ranged(60.0, gt=0)
+    goal_radius_cells: float = ranged(5.0, ge=0)
+    max_steps: int = ranged(500, ge=1)
+    collision: Collision = Collision.block
+    turn_threshold_deg: float = ranged(10.0, ge=0, le=180)
+    start_jitter_cells: float = ranged(0.0, ge=0)  # uniform start offset in [-j, j] per axis
+    start_heading_jitter_deg: float = ranged(0.0, ge=0, le=180)  # uniform heading offset
     compiled_sensor: bool = False  # torch.compile the ray caster (~3x faster, compiles per batch)
     compiled_step: bool = False  # torch.compile collision, goal, reward and sensing of each step
-    observation: list[str] = field(default_factory=lambda: ["position", "yaw_to_goal", "ranges"])
+    # The paper's 19-D observation; components: usv_rl.transforms.
+    observation: list[ObservationComponent] = field(
+        default_factory=lambda: [
+            ObservationComponent.position,
+            ObservationComponent.yaw_to_goal,
+            ObservationComponent.ranges,
+        ]
+    )
 
-
-def _check_choice(where: str, value: str, choices: Sequence[str]) -> None:
-    if value not in choices:
-        raise UsvConfigError(f"{where}: {value!r} is not one of {', '.join(choices)}")
-
-
-def make_step_functions(
-    env_cfg: EnvConfig,
-    reward_cfg: RewardConfig,
-    kinematic_params: KinematicParams,
-    cell_size_m: float,
-    size_cells: Sequence[int],
-) -> tuple[Callable, Callable, Callable]:
-    """The pure-tensor parts of a step, as closures over the configs.
-
-    ``outcome`` takes a move already made (the 3-DOF model) and finds collision, goal, reward
-    terms, turns, the updated episode counters and the new heading's ray lines;
-    ``kinematic_outcome`` makes the paper's kinematic move first, then does the same; ``sense``
-    casts the rays from the final positions (the eager blocked kernel, or compiled with a
-    fallback to it). Positions come as separate x and y rows [N] (contiguous), rectangles as
-    :func:`usv_rl.geometry.rects_by_side` sides, so that they compile (``env.compiled_step``)
-    to loops that vectorise over boats. Moving and sensing are two graphs on purpose: the ray
-    kernel must read the lines and positions as finished buffers; fused into one graph,
-    inductor would recompute them inside its loop over rectangles.
-    """
-    block = env_cfg.collision == "block"
-    terminate_on_collision = env_cfg.collision == "terminate"
-    turn_threshold_rad = math.radians(env_cfg.turn_threshold_deg)
-    width, height = float(size_cells[0]), float(size_cells[1])
-    n_rays, max_range = env_cfg.n_rays, float(env_cfg.max_range_cells)
-    step_cells = float(kinematic_params.step_cells)
-
-    def outcome(x0, y0, x1, y1, new_heading, heading_change, travelled_m, goal, sides, padding,
-                last_turn_direction, path_length_m, turns, collisions, success):  # fmt: skip
-        outside = (x1 < 0) | (y1 < 0) | (x1 > width) | (y1 > height)
-        collided = outside | segment_hits_sides(x0, y0, x1, y1, sides, padding)
-        if block:  # the move is undone; the heading change stays
-            x1, y1 = torch.where(collided, x0, x1), torch.where(collided, y0, y1)
-            travelled_m = torch.where(collided, torch.zeros_like(travelled_m), travelled_m)
-        position, new_position = torch.stack((x0, y0), -1), torch.stack((x1, y1), -1)
-        reached = (
-            segment_point_distance(position, new_position, goal) <= env_cfg.goal_radius_cells
-        ) & ~collided
-        # Turns: consecutive turning steps in one direction count as one turn.
-        turning = heading_change.abs() >= turn_threshold_rad
-        direction = torch.where(turning, torch.sign(heading_change), torch.zeros_like(x1))
-        new_turn = turning & (direction != last_turn_direction)
-        to_goal = goal - new_position
-        yaw_to_goal = wrap_angle(torch.atan2(to_goal[:, 1], to_goal[:, 0]) - new_heading)
-        terms = reward_terms(
-            reward_cfg,
-            reached=reached,
-            collided=collided,
-            distance_before=(goal - position).norm(dim=-1),
-            distance_after=to_goal.norm(dim=-1),
-            yaw_to_goal=yaw_to_goal,
-            heading_change=heading_change,
-            turning=turning,
-            new_turn=new_turn,
-            step_cells=step_cells,
-        )
-        terminated = reached | collided if terminate_on_collision else reached
-        return {
-            "x": x1,
-            "y": y1,
-            "heading": new_heading,
-            "collided": collided,
-            "terminated": terminated,
-            "terms": terms,
-            "reward": torch.stack(list(terms.values()), dim=0).sum(0),
-            "turn_direction": direction,
-            "path_length_m": path_length_m + travelled_m,
-            "turns": turns + new_turn.long(),
-            "collisions": collisions + collided.long(),
-            "success": success | reached,
-            "lines": ray_lines(new_heading, n_rays),
-        }
-
-    def kinematic_outcome(x0, y0, heading, steer, speed, *rest):
-        position = torch.stack((x0, y0), -1)
-        new_position, new_heading, heading_change = kinematic_step(
-            position, heading, steer, speed, kinematic_params
-        )
-        travelled_m = (new_position - position).norm(dim=-1) * cell_size_m
-        x1, y1 = new_position[:, 0], new_position[:, 1]
-        return outcome(x0, y0, x1, y1, new_heading, heading_change, travelled_m, *rest)
-
-    def sense(x, y, lines, sides, compiled: bool = False):
-        args = (x, y, *lines, sides, width, height, n_rays % 2 == 0, max_range)
-        if compiled:
-            ranges = ranges_from_lines_compiled(*args)
-            if ranges is not None:  # None: compiling failed, use the eager kernel
-                return ranges
-        return ranges_from_lines(*args, blocked=True)
-
-    return outcome, kinematic_outcome, sense
+    def __post_init__(self) -> None:
+        check_fields(self, "env")
+        if not self.observation:
+            raise UsvConfigError("env.observation: [] needs at least one component")
 
 
 class USVEnv(EnvBase):
@@ -164,9 +95,9 @@ class USVEnv(EnvBase):
 
     Args:
         maps: the pool of maps (all of one size and cell size). Boat i starts on map
-            ``i % len(maps)``; with ``resample="per_episode"`` every reset draws a map
+            ``i % len(maps)``; with ``resample=per_episode`` every reset draws a map
             uniformly from the pool.
-        env_cfg, reward_cfg: :class:`EnvConfig` and :class:`RewardConfig` (or DictConfigs).
+        env_cfg, reward_cfg: :class:`EnvConfig` and :class:`RewardConfig`.
         batch_size: number of boats N.
     """
 
@@ -179,20 +110,11 @@ class USVEnv(EnvBase):
         reward_cfg: RewardConfig,
         *,
         batch_size: int = 1,
-        resample: str = "fixed",
+        resample: Resample = Resample.fixed,
         device: str | torch.device = "cpu",
         seed: int | None = None,
     ) -> None:
         super().__init__(device=device, batch_size=torch.Size([batch_size]))
-        _check_choice("env.dynamics", env_cfg.dynamics, ("kinematic", "fossen3dof"))
-        _check_choice("env.action_space", env_cfg.action_space, ("continuous", "discrete5"))
-        _check_choice("env.collision", env_cfg.collision, ("block", "terminate"))
-        _check_choice("map.resample", resample, ("fixed", "per_episode"))
-        _check_choice("reward.distance_mode", reward_cfg.distance_mode, ("sign", "potential"))
-        if env_cfg.n_rays < 1:
-            raise UsvConfigError(f"env.n_rays: {env_cfg.n_rays} must be at least 1")
-        if env_cfg.max_range_cells <= 0:
-            raise UsvConfigError(f"env.max_range_cells: {env_cfg.max_range_cells} must be > 0")
         if not maps:
             raise UsvConfigError("map: the map pool is empty")
         sizes = {(tuple(m.size), float(m.cell_size_m)) for m in maps}
@@ -208,11 +130,7 @@ class USVEnv(EnvBase):
         self.n_boats = batch_size
         (width, height), self.cell_size_m = next(iter(sizes))
         self.map_size_cells = (int(width), int(height))
-        self.kinematic_params = dataclasses.replace(
-            env_cfg.kinematic, speed_control=env_cfg.speed_control
-        )
         self.fossen_params = env_cfg.fossen
-        self.step_cells = float(env_cfg.kinematic.step_cells)
 
         f32 = dict(dtype=torch.float32, device=self.device)
         rects, mask = stack_obstacles(self.maps)
@@ -240,7 +158,15 @@ class USVEnv(EnvBase):
         self._turn_direction = torch.zeros(n, **f32)  # sign of the last step's turn, 0 if none
 
         self._outcome, self._kinematic_outcome, self._sense = make_step_functions(
-            env_cfg, reward_cfg, self.kinematic_params, self.cell_size_m, self.map_size_cells
+            reward_cfg=reward_cfg,
+            kinematic_params=env_cfg.kinematic,
+            block_on_collision=env_cfg.collision == Collision.block,
+            turn_threshold_deg=env_cfg.turn_threshold_deg,
+            goal_radius_cells=env_cfg.goal_radius_cells,
+            n_rays=env_cfg.n_rays,
+            max_range_cells=env_cfg.max_range_cells,
+            size_cells=self.map_size_cells,
+            cell_size_m=self.cell_size_m,
         )
         if env_cfg.compiled_step:
             self._outcome = torch.compile(self._outcome, dynamic=False)
@@ -272,7 +198,7 @@ class USVEnv(EnvBase):
             shape=(n,),
             device=self.device,
         )
-        if self.env_cfg.action_space == "discrete5":
+        if self.env_cfg.action_space == ActionSpace.discrete5:
             self.action_spec = Categorical(
                 n=len(DISCRETE5_STEER), shape=(n,), dtype=torch.int64, device=self.device
             )
@@ -321,12 +247,12 @@ class USVEnv(EnvBase):
             "reward_terms": terms,
         }
 
-    def _steer_speed(self, action: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        if self.env_cfg.action_space == "discrete5":
-            steer = self._discrete_steer[action.long().reshape(-1)]
-            return steer, torch.ones_like(steer)
+    def _steer_speed(self, action: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """Steering command [N] and speed command [N] (None: full speed, no speed control)."""
+        if self.env_cfg.action_space == ActionSpace.discrete5:
+            return self._discrete_steer[action.long().reshape(-1)], None
         action = action.to(torch.float32).clamp(-1.0, 1.0)
-        return action[..., 0], action[..., 1]
+        return action[..., 0], action[..., 1] if self.env_cfg.speed_control else None
 
     # ----------------------------------------------------------------- reset
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
@@ -339,7 +265,7 @@ class USVEnv(EnvBase):
         # A partial reset recomputes the rectangles and ranges of the reset boats only.
         partial = self._ranges_now is not None and not bool(reset.all())
         index = reset.nonzero().squeeze(-1) if partial else None
-        if self.resample == "per_episode":
+        if self.resample == Resample.per_episode:
             drawn = torch.randint(len(self.maps), (n,), generator=self.rng, device=self.device)
             self.map_index = torch.where(reset, drawn, self.map_index)
             if partial:
@@ -396,19 +322,18 @@ class USVEnv(EnvBase):
             self._goal, self._sides, self._padding, self._turn_direction,
             self._path_length_m, self._turns, self._collisions, self._success,
         )  # fmt: skip
-        if cfg.dynamics == "kinematic":
+        if cfg.dynamics == Dynamics.kinematic:
             new = self._kinematic_outcome(x0, y0, self._heading, steer, speed, *rest)
         else:
             eta = torch.cat([self._position * self.cell_size_m, self._heading[:, None]], dim=-1)
-            speed_cmd = speed if cfg.speed_control else None
             new_eta, nu, self._time_s, travelled_m = fossen_step(
-                eta, self._nu, self._time_s, steer, speed_cmd, self.fossen_params
+                eta, self._nu, self._time_s, steer, speed, self.fossen_params
             )
             x1, y1 = (new_eta[:, :2] / self.cell_size_m).T.contiguous()
             new_heading = wrap_angle(new_eta[:, 2])
             heading_change = wrap_angle(new_heading - self._heading)
             new = self._outcome(x0, y0, x1, y1, new_heading, heading_change, travelled_m, *rest)
-            if cfg.collision == "block":
+            if cfg.collision == Collision.block:
                 nu = torch.where(new["collided"][:, None], torch.zeros_like(nu), nu)
             self._nu = nu
         self._xy = (new["x"], new["y"])
@@ -438,3 +363,43 @@ class USVEnv(EnvBase):
     def _set_seed(self, seed: int | None) -> None:
         if seed is not None:
             self.rng.manual_seed(int(seed))
+
+
+def make_env(
+    cfg: Any,
+    batch_size: int = 1,
+    device: str = "cpu",
+    seed: int | None = None,
+    maps: Sequence[Map] | None = None,
+) -> TransformedEnv:
+    """The batched USV env of a composed config, with its observation, step-counter, init and
+    reward-sum transforms.
+
+    ``maps`` overrides the map pool built from ``cfg.map`` (for evaluation on held-out maps);
+    ``seed`` (default ``cfg.seed``) seeds the env's generator (resets, jitter, map draws).
+    """
+    env_cfg = as_schema(cfg.env, EnvConfig, "env")
+    reward_cfg = as_schema(cfg.reward, RewardConfig, "reward")
+    if maps is None:
+        maps = map_pool(cfg.map, cfg.map.pool_size, cfg.map.seed)
+    base = USVEnv(
+        maps,
+        env_cfg,
+        reward_cfg,
+        batch_size=batch_size,
+        resample=cfg.map.resample,
+        device=device,
+        seed=cfg.seed if seed is None else seed,
+    )
+    observation = USVObservation(
+        base.map_size_cells,
+        env_cfg.max_range_cells,
+        env_cfg.n_rays,
+        components=env_cfg.observation,
+        velocity_scale_mps=env_cfg.fossen.u_max_mps,
+        compiled=env_cfg.compiled_step,
+    )
+    transforms = Compose(
+        observation, StepCounter(max_steps=env_cfg.max_steps), InitTracker(), RewardSum()
+    )
+    return TransformedEnv(base, transforms)

@@ -6,17 +6,23 @@ so that reward, steps, path length and turns come from the same metric code.
 
 from __future__ import annotations
 
-import json
-import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
+from omegaconf import OmegaConf
 from tensordict import TensorDictBase
 from torchrl.envs import TransformedEnv
 from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
+
+from usv_rl.env import make_env
+from usv_rl.map_config import MapSource, map_from_config, map_pool
+from usv_rl.planners.visibility import shortest_path_length_m
+from usv_rl.plots import plot_paths, save_png
+
+HELD_OUT = "held_out"  # the evaluation set of random maps no learner trained on
 
 EVAL_KEYS = (
     "algorithm",
@@ -90,41 +96,20 @@ def summarize(per_boat: dict[str, Any], *, algorithm: str, map_name: str) -> dic
     }
 
 
-def write_json(record: dict[str, Any] | Sequence[dict[str, Any]], path: str | Path) -> Path:
-    """Write a JSON file (NaN written as null), creating folders."""
-
-    def clean(value: Any) -> Any:
-        if isinstance(value, float) and math.isnan(value):
-            return None
-        if isinstance(value, dict):
-            return {k: clean(v) for k, v in value.items()}
-        if isinstance(value, list | tuple):
-            return [clean(v) for v in value]
-        return value
-
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(clean(record), indent=2))
-    return path
-
-
 def held_out_maps(cfg_map: Any, n: int, seed: int) -> list:
     """``n`` seeded random maps of the config's size and random parameters (never trained on
     when ``seed`` differs from the training pool's ``map.seed``)."""
-    from omegaconf import OmegaConf
-
-    from usv_rl.maps import map_pool
-
     random_cfg = OmegaConf.merge(cfg_map, {"source": "random", "name": "held-out"})
     return map_pool(random_cfg, n, seed)
 
 
+def train_set_name(cfg: Any) -> str:
+    """The name of the training map's evaluation set: the map's name, else its source."""
+    return cfg.map.name or str(cfg.map.source)
+
+
 def evaluation_sets(cfg: Any) -> dict[str, tuple[list, Any]]:
     """The maps and env config of each evaluation set: the training map(s), and held-out maps."""
-    from omegaconf import OmegaConf
-
-    from usv_rl.maps import map_pool
-
     budget = cfg.budget
     jittered = OmegaConf.merge(
         cfg,
@@ -138,11 +123,10 @@ def evaluation_sets(cfg: Any) -> dict[str, tuple[list, Any]]:
     )
     pool = map_pool(cfg.map, cfg.map.pool_size, cfg.map.seed)
     train_maps = [pool[i % len(pool)] for i in range(budget.eval_episodes)]
-    name = cfg.map.name or cfg.map.source
-    sets = {name: (train_maps, jittered)}
+    sets = {train_set_name(cfg): (train_maps, jittered)}
     if budget.eval_maps > 0:
         plain = OmegaConf.merge(cfg, {"map": {"resample": "fixed"}})
-        sets["held_out"] = (held_out_maps(cfg.map, budget.eval_maps, budget.eval_map_seed), plain)
+        sets[HELD_OUT] = (held_out_maps(cfg.map, budget.eval_maps, budget.eval_map_seed), plain)
     return sets
 
 
@@ -158,12 +142,9 @@ def evaluate_policy_sets(
     """Greedy records for every evaluation set; writes trajectory pictures into ``run_dir``.
 
     ``seed`` (default ``cfg.seed``) draws the jittered starts."""
-    from usv_rl import make_env
-    from usv_rl.plots import plot_paths, save_png
-
     records = {}
     for set_name, (maps, set_cfg) in evaluation_sets(cfg).items():
-        if training_map_only and set_name == "held_out":
+        if training_map_only and set_name == HELD_OUT:
             continue
         env = make_env(
             set_cfg, batch_size=len(maps), maps=maps, seed=cfg.seed if seed is None else seed
@@ -171,7 +152,7 @@ def evaluate_policy_sets(
         per_boat = run_episodes(env, policy)
         records[set_name] = summarize(per_boat, algorithm=algorithm, map_name=set_name)
         if run_dir is not None:
-            picture = "trajectories.png" if set_name != "held_out" else "trajectories_held_out.png"
+            picture = "trajectories_held_out.png" if set_name == HELD_OUT else "trajectories.png"
             fig = plot_paths(
                 maps[0],
                 {algorithm: per_boat["trajectories"][0]},
@@ -200,15 +181,11 @@ def evaluate_agent_sets(cfg: Any, agent: Any, run_dir: str | Path | None = None)
     return evaluate_policy_sets(cfg, agent.greedy_policy, cfg.algo.name, run_dir)
 
 
-def shortest_length_m(cfg: Any) -> float | None:
-    """Exact shortest obstacle-free path length (m) of a fixed training map; None for random."""
-    if cfg.map.source == "random":
+def training_map_bound_m(cfg: Any) -> float | None:
+    """The exact shortest-path length (m) of a fixed training map; None for random maps."""
+    if cfg.map.source == MapSource.random:
         return None
-    from usv_rl.maps import map_from_config
-    from usv_rl.planners import path_length, shortest_path
-
-    m = map_from_config(cfg.map)
-    return path_length(shortest_path(m, cfg.map.clearance_cells)) * m.cell_size_m
+    return shortest_path_length_m(map_from_config(cfg.map), cfg.map.clearance_cells)
 
 
 def is_solved(record: dict[str, Any], budget: Any, shortest_m: float | None) -> bool:

@@ -32,6 +32,7 @@ import weakref
 from collections.abc import Callable, Sequence
 
 import torch
+from torch import Tensor
 
 from usv_rl.errors import UsvConfigError
 
@@ -161,12 +162,8 @@ def _side_offsets(sides: torch.Tensor, x: torch.Tensor, y: torch.Tensor) -> torc
 
 
 def _blocked_slab_hits(
-    inv_x: torch.Tensor,
-    inv_y: torch.Tensor,
-    offsets: torch.Tensor,
-    along: torch.Tensor,
-    against: torch.Tensor,
-) -> tuple[torch.Tensor, torch.Tensor]:
+    inv_x: Tensor, inv_y: Tensor, offsets: Tensor, along: Tensor, against: Tensor
+) -> tuple[Tensor, Tensor]:
     """Lower `along` / `against` [L, N] in place to the rectangle hits, in cache-sized blocks."""
     block_size = _BLOCK_BOATS_PER_THREAD * torch.get_num_threads()
     for start in range(0, inv_x.shape[1], block_size):
@@ -201,12 +198,8 @@ def _slab_hits(
 
 
 def _slab_hits_fused(
-    inv_x: torch.Tensor,
-    inv_y: torch.Tensor,
-    offsets: torch.Tensor,
-    along: torch.Tensor,
-    against: torch.Tensor,
-) -> tuple[torch.Tensor, torch.Tensor]:
+    inv_x: Tensor, inv_y: Tensor, offsets: Tensor, along: Tensor, against: Tensor
+) -> tuple[Tensor, Tensor]:
     """`_blocked_slab_hits` as plain expressions, for torch.compile to fuse into one loop."""
     off = offsets[:, :, None, :]
     t_a, t_b = off[0] * inv_x, off[2] * inv_x

@@ -1,8 +1,9 @@
 """A single-boat gymnasium view of the same TorchRL env (``usv_rl/USV-v0``), for SB3 and friends.
 
-It runs exactly :func:`usv_rl.make_env` with batch size 1; there is no second implementation.
+It runs exactly :func:`usv_rl.env.make_env` with batch size 1; there is no second implementation.
+Importing this module registers the id, so after ``import usv_rl.gym_adapter``,
 ``gymnasium.make("usv_rl/USV-v0", overrides=["map=file", "map.path=..."])`` takes the same
-Hydra overrides as the apps.
+Hydra overrides as the apps (``gymnasium.make("usv_rl.gym_adapter:usv_rl/USV-v0")`` imports it).
 """
 
 from __future__ import annotations
@@ -13,6 +14,10 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import torch
+
+from usv_rl.config import compose
+from usv_rl.env import ActionSpace, make_env
+from usv_rl.plots import figure_to_rgb, plot_paths
 
 ENV_ID = "usv_rl/USV-v0"
 INFO_KEYS = ("path_length_m", "turns", "collisions", "success")
@@ -29,15 +34,13 @@ class USVGymEnv(gym.Env):
         cfg: Any = None,
         render_mode: str | None = None,
     ) -> None:
-        from usv_rl import compose, make_env
-
         self.cfg = compose(list(overrides)) if cfg is None else cfg
         torch.set_num_threads(1)
         self.env = make_env(self.cfg, batch_size=1)
         self.render_mode = render_mode
         obs_size = self.env.observation_spec["observation"].shape[-1]
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (obs_size,), np.float32)
-        if self.cfg.env.action_space == "discrete5":
+        if self.cfg.env.action_space == ActionSpace.discrete5:
             self.action_space = gym.spaces.Discrete(5)
         else:
             self.action_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
@@ -59,7 +62,7 @@ class USVGymEnv(gym.Env):
         return self._obs(), self._info()
 
     def step(self, action):
-        if self.cfg.env.action_space == "discrete5":
+        if self.cfg.env.action_space == ActionSpace.discrete5:
             action_t = torch.as_tensor([int(action)], dtype=torch.int64)
         else:
             action_t = torch.as_tensor(np.asarray(action, np.float32).reshape(1, 2))
@@ -75,8 +78,6 @@ class USVGymEnv(gym.Env):
     def render(self):
         if self.render_mode != "rgb_array":
             return None
-        from usv_rl.plots import figure_to_rgb, plot_paths
-
         base = self.env.base_env
         fig = plot_paths(
             base.maps[int(self._td["map_index"][0])], {"boat": np.stack(self._trajectory)}
@@ -88,3 +89,6 @@ def register() -> None:
     """Register ``usv_rl/USV-v0`` with gymnasium (idempotent)."""
     if ENV_ID not in gym.registry:
         gym.register(id=ENV_ID, entry_point="usv_rl.gym_adapter:USVGymEnv")
+
+
+register()

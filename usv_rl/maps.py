@@ -1,4 +1,7 @@
-"""Maps: the `Map` record, loading and validation, random maps, occupancy grids, tensor padding.
+"""Maps: the `Map` record, what makes one valid (geometry, reachability), files, tensor padding.
+
+Where an env's maps come from (a config's inline or file map, a pool of random maps) is
+:mod:`usv_rl.map_config`.
 
 Coordinates are in cells (x east, y north); obstacles are axis-aligned rectangles
 `(x_min, y_min, x_max, y_max)`. A map is solvable when the goal cell is reachable from the start
@@ -10,7 +13,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -24,9 +27,6 @@ from usv_rl.errors import UsvConfigError
 REQUIRED_KEYS = ("size", "cell_size_m", "start", "goal", "obstacles")
 OPTIONAL_KEYS = ("start_heading_deg", "name")
 MAP_KEYS = REQUIRED_KEYS + OPTIONAL_KEYS
-SOURCES = ("inline", "file", "random")
-RESAMPLE_MODES = ("fixed", "per_episode")
-PLACEMENTS = ("corners", "anywhere")
 MAP_SUFFIXES = (".json", ".yaml", ".yml")
 # 4-connected structuring element: reachability with 8 moves and no corner cutting.
 CROSS = np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]], dtype=bool)
@@ -63,54 +63,17 @@ class Map:
         }
 
 
-@dataclass
-class RandomMapParams:
-    """How random maps are drawn (ranges are inclusive [min, max])."""
-
-    n_obstacles: list[int] = field(default_factory=lambda: [10, 20])
-    obstacle_size_cells: list[float] = field(default_factory=lambda: [10.0, 50.0])
-    # corners: start near a random corner, goal near the opposite one; anywhere: both uniform.
-    placement: str = "corners"
-    # Distance of start/goal from the map edges (corners: exact offset; anywhere: minimum).
-    corner_margin_cells: float = 20.0
-    min_start_goal_distance_cells: float = 150.0
-    max_tries: int = 100
-
-
-@dataclass
-class MapConfig:
-    """Hydra schema of the `map` config group (`conf/map/*.yaml`)."""
-
-    source: str = "inline"  # inline | file | random
-    name: str = ""
-    size: list[int] = field(default_factory=lambda: [320, 320])
-    cell_size_m: float = 5.0
-    start: list[float] | None = None
-    goal: list[float] | None = None
-    start_heading_deg: float | None = None
-    # [[x_min, y_min, x_max, y_max], ...]; list[Any] because OmegaConf 2.3 does not convert ints
-    # to floats when merging into a nested list[list[float]]; map_from_dict checks every value.
-    obstacles: list[Any] = field(default_factory=list)
-    path: str | None = None  # map file for source=file (JSON or YAML)
-    clearance_cells: float = 1.0
-    resample: str = "fixed"  # fixed | per_episode
-    # Random maps pre-generated per env; per_episode draws from this pool at each reset.
-    pool_size: int = 256
-    seed: int = 0
-    random: RandomMapParams = field(default_factory=RandomMapParams)
-
-
 # ----------------------------------------------------------------------------------------------
 # Value checks
 # ----------------------------------------------------------------------------------------------
 
 
-def _plain(value: Any) -> Any:
+def plain_value(value: Any) -> Any:
     """Lists/tuples/ListConfigs/arrays as nested Python lists, for error messages."""
     if isinstance(value, np.ndarray):
         return value.tolist()
     if isinstance(value, Sequence) and not isinstance(value, str | bytes):
-        return [_plain(v) for v in value]
+        return [plain_value(v) for v in value]
     return value
 
 
@@ -124,7 +87,7 @@ def _is_number(value: Any) -> bool:
 def _number(value: Any, where: str) -> float:
     """A finite number as float, or a one-line error naming `where`."""
     if not _is_number(value):
-        raise UsvConfigError(f"{where}: {_plain(value)!r} is not a number")
+        raise UsvConfigError(f"{where}: {plain_value(value)!r} is not a number")
     return float(value)
 
 
@@ -132,20 +95,22 @@ def _numbers(value: Any, length: int, where: str) -> list[float]:
     """A sequence of exactly `length` finite numbers as floats."""
     is_seq = isinstance(value, Sequence | np.ndarray) and not isinstance(value, str | bytes)
     if not is_seq:
-        raise UsvConfigError(f"{where}: {_plain(value)!r} is not a list of {length} numbers")
+        raise UsvConfigError(f"{where}: {plain_value(value)!r} is not a list of {length} numbers")
     if len(value) != length:
         raise UsvConfigError(
-            f"{where}: {_plain(value)} must have {length} values, got {len(value)}"
+            f"{where}: {plain_value(value)} must have {length} values, got {len(value)}"
         )
     return [_number(v, f"{where}[{i}]") for i, v in enumerate(value)]
 
 
-def _map_size(value: Any, where: str) -> tuple[int, int]:
+def checked_size(value: Any, where: str) -> tuple[int, int]:
     """(W, H) as positive integers."""
     nums = _numbers(value, 2, where)
     for i, v in enumerate(nums):
         if v <= 0 or v != int(v):
-            raise UsvConfigError(f"{where}[{i}]: {_plain(value[i])} must be a positive integer")
+            raise UsvConfigError(
+                f"{where}[{i}]: {plain_value(value[i])} must be a positive integer"
+            )
     return int(nums[0]), int(nums[1])
 
 
@@ -158,7 +123,9 @@ def _point(value: Any, size: tuple[int, int], where: str) -> tuple[float, float]
     """A start/goal point that lies on the map."""
     x, y = _numbers(value, 2, where)
     if not _inside((x, y), size):
-        raise UsvConfigError(f"{where}: {_plain(value)} is outside the {size[0]}x{size[1]} map")
+        raise UsvConfigError(
+            f"{where}: {plain_value(value)} is outside the {size[0]}x{size[1]} map"
+        )
     return x, y
 
 
@@ -170,11 +137,13 @@ def _rect(value: Any, size: tuple[int, int], where: str) -> tuple[float, float, 
     if y_min > y_max:
         raise UsvConfigError(f"{where}: y_min {y_min} > y_max {y_max}")
     if x_min < 0 or y_min < 0 or x_max > size[0] or y_max > size[1]:
-        raise UsvConfigError(f"{where}: {_plain(value)} is outside the {size[0]}x{size[1]} map")
+        raise UsvConfigError(
+            f"{where}: {plain_value(value)} is outside the {size[0]}x{size[1]} map"
+        )
     return x_min, y_min, x_max, y_max
 
 
-def _clearance(value: Any, where: str) -> float:
+def checked_clearance(value: Any, where: str) -> float:
     """Obstacle inflation in cells, >= 0."""
     clearance = _number(value, where)
     if clearance < 0:
@@ -203,7 +172,7 @@ def map_from_dict(data: Mapping[str, Any], *, where: str = "map") -> Map:
         if key not in data:
             raise UsvConfigError(f"{where}.{key}: missing required key")
 
-    size = _map_size(data["size"], f"{where}.size")
+    size = checked_size(data["size"], f"{where}.size")
     cell_size_m = _number(data["cell_size_m"], f"{where}.cell_size_m")
     if cell_size_m <= 0:
         raise UsvConfigError(f"{where}.cell_size_m: {cell_size_m} must be > 0")
@@ -215,7 +184,7 @@ def map_from_dict(data: Mapping[str, Any], *, where: str = "map") -> Map:
         raw_obstacles = []
     if not isinstance(raw_obstacles, Sequence) or isinstance(raw_obstacles, str | bytes):
         raise UsvConfigError(
-            f"{where}.obstacles: {_plain(raw_obstacles)!r} is not a list of rectangles"
+            f"{where}.obstacles: {plain_value(raw_obstacles)!r} is not a list of rectangles"
         )
     obstacles = tuple(
         _rect(rect, size, f"{where}.obstacles[{i}]") for i, rect in enumerate(raw_obstacles)
@@ -243,7 +212,7 @@ def occupancy_grid(m: Map, clearance_cells: float) -> np.ndarray:
     return grid
 
 
-def _cell(point: Sequence[float]) -> tuple[int, int]:
+def cell_of(point: Sequence[float]) -> tuple[int, int]:
     """Grid cell (floor x, floor y) of a point."""
     return math.floor(point[0]), math.floor(point[1])
 
@@ -251,14 +220,14 @@ def _cell(point: Sequence[float]) -> tuple[int, int]:
 def is_reachable(m: Map, clearance_cells: float) -> bool:
     """True when the goal cell is reachable from the start cell (8 moves, no corner cutting)."""
     free = ~occupancy_grid(m, clearance_cells)
-    start, goal = _cell(m.start), _cell(m.goal)
+    start, goal = cell_of(m.start), cell_of(m.goal)
     if not (free[start] and free[goal]):
         return False
     labels, _ = scipy.ndimage.label(free, structure=CROSS)
     return bool(labels[start] == labels[goal])
 
 
-def _in_inflated(point: Sequence[float], rect: Sequence[float], clearance: float) -> bool:
+def in_inflated(point: Sequence[float], rect: Sequence[float], clearance: float) -> bool:
     """True when the point lies in the closed rectangle inflated by `clearance`."""
     x_min, y_min, x_max, y_max = rect
     return (
@@ -270,14 +239,14 @@ def _in_inflated(point: Sequence[float], rect: Sequence[float], clearance: float
 def _covering_obstacle(point: Sequence[float], m: Map, clearance: float) -> int | None:
     """Index of the first obstacle whose inflated rectangle contains the point, else None."""
     for i, rect in enumerate(m.obstacles):
-        if _in_inflated(point, rect, clearance):
+        if in_inflated(point, rect, clearance):
             return i
     return None
 
 
 def validate_map(m: Map, *, clearance_cells: float, where: str = "map") -> None:
     """Check start/goal are clear of inflated obstacles and the goal is reachable from the start."""
-    clearance = _clearance(clearance_cells, f"{where}.clearance_cells")
+    clearance = checked_clearance(clearance_cells, f"{where}.clearance_cells")
     for key, point in (("start", m.start), ("goal", m.goal)):
         hit = _covering_obstacle(point, m, clearance)
         if hit is not None:
@@ -287,9 +256,9 @@ def validate_map(m: Map, *, clearance_cells: float, where: str = "map") -> None:
             )
     grid = occupancy_grid(m, clearance)
     for key, point in (("start", m.start), ("goal", m.goal)):
-        if grid[_cell(point)]:
+        if grid[cell_of(point)]:
             raise UsvConfigError(
-                f"{where}.{key}: {_fmt_point(point)} lies in blocked grid cell {_cell(point)} "
+                f"{where}.{key}: {_fmt_point(point)} lies in blocked grid cell {cell_of(point)} "
                 f"at clearance {clearance:g}"
             )
     if not is_reachable(m, clearance):
@@ -331,183 +300,6 @@ def load_map(path: str | Path, *, clearance_cells: float = 1.0) -> Map:
     except UsvConfigError as err:
         raise UsvConfigError(f"{err} (in {str(path)!r})") from err
     return m
-
-
-# ----------------------------------------------------------------------------------------------
-# Random maps
-# ----------------------------------------------------------------------------------------------
-
-
-def _check_random_params(
-    params: RandomMapParams, size: tuple[int, int], where: str
-) -> tuple[int, int, float, float]:
-    """Validated (n_min, n_max, side_min, side_max) of the random-map parameters."""
-    n_min, n_max = _numbers(params.n_obstacles, 2, f"{where}.n_obstacles")
-    if n_min < 0 or n_min > n_max or n_min != int(n_min) or n_max != int(n_max):
-        raise UsvConfigError(
-            f"{where}.n_obstacles: {_plain(params.n_obstacles)} must be integers 0 <= min <= max"
-        )
-    side_min, side_max = _numbers(params.obstacle_size_cells, 2, f"{where}.obstacle_size_cells")
-    if side_min <= 0 or side_min > side_max or side_max > min(size):
-        raise UsvConfigError(
-            f"{where}.obstacle_size_cells: {_plain(params.obstacle_size_cells)} must satisfy "
-            f"0 < min <= max <= {min(size)}"
-        )
-    if params.placement not in PLACEMENTS:
-        raise UsvConfigError(
-            f"{where}.placement: {params.placement!r} is not one of {', '.join(PLACEMENTS)}"
-        )
-    margin = _number(params.corner_margin_cells, f"{where}.corner_margin_cells")
-    if margin < 0 or 2 * margin >= min(size):
-        raise UsvConfigError(
-            f"{where}.corner_margin_cells: {margin:g} must be in [0, {min(size) / 2:g})"
-        )
-    _number(params.min_start_goal_distance_cells, f"{where}.min_start_goal_distance_cells")
-    if not isinstance(params.max_tries, int) or params.max_tries < 1:
-        raise UsvConfigError(f"{where}.max_tries: {params.max_tries!r} must be an integer >= 1")
-    return int(n_min), int(n_max), side_min, side_max
-
-
-def _draw_start_goal(
-    rng: np.random.Generator, params: RandomMapParams, size: tuple[int, int]
-) -> tuple[tuple[float, float], tuple[float, float]]:
-    """Start and goal: at opposite corners (placement=corners) or uniform (anywhere)."""
-    width, height = size
-    margin = float(params.corner_margin_cells)
-    if params.placement == "corners":
-        flip_x, flip_y = rng.integers(0, 2, size=2)
-        low, high = (margin, margin), (width - margin, height - margin)
-        start = (high[0] if flip_x else low[0], high[1] if flip_y else low[1])
-        goal = (low[0] if flip_x else high[0], low[1] if flip_y else high[1])
-        return start, goal
-    start_x, goal_x = rng.uniform(margin, width - margin, size=2)
-    start_y, goal_y = rng.uniform(margin, height - margin, size=2)
-    return (float(start_x), float(start_y)), (float(goal_x), float(goal_y))
-
-
-def _blocks_point(rect: Sequence[float], point: Sequence[float], clearance: float) -> bool:
-    """True when the inflated rectangle covers the point or the centre of the point's cell."""
-    cell_x, cell_y = _cell(point)
-    centre = (cell_x + 0.5, cell_y + 0.5)
-    return _in_inflated(point, rect, clearance) or _in_inflated(centre, rect, clearance)
-
-
-def _draw_rect(
-    rng: np.random.Generator,
-    sides: tuple[float, float],
-    size: tuple[int, int],
-    keep_clear: Sequence[tuple[float, float]],
-    clearance: float,
-    max_tries: int,
-) -> tuple[float, float, float, float] | None:
-    """A rectangle inside the map that leaves `keep_clear` points free, or None if none found."""
-    for _ in range(max_tries):
-        w, h = rng.uniform(sides[0], sides[1], size=2)
-        x_min = float(rng.uniform(0.0, size[0] - w))
-        y_min = float(rng.uniform(0.0, size[1] - h))
-        rect = (x_min, y_min, x_min + float(w), y_min + float(h))
-        if not any(_blocks_point(rect, p, clearance) for p in keep_clear):
-            return rect
-    return None
-
-
-def random_map(
-    rng: np.random.Generator,
-    params: RandomMapParams,
-    *,
-    size: Sequence[int] = (320, 320),
-    cell_size_m: float = 5.0,
-    clearance_cells: float = 1.0,
-    name: str = "random",
-) -> Map:
-    """Draw a solvable random map (heading towards the goal), retrying up to `max_tries` times."""
-    where = "map.random"
-    size = _map_size(size, "map.size")
-    clearance = _clearance(clearance_cells, "map.clearance_cells")
-    n_min, n_max, side_min, side_max = _check_random_params(params, size, where)
-    for _ in range(params.max_tries):
-        start, goal = _draw_start_goal(rng, params, size)
-        if math.dist(start, goal) < params.min_start_goal_distance_cells:
-            continue
-        n_obstacles = int(rng.integers(n_min, n_max + 1))
-        rects = [
-            _draw_rect(rng, (side_min, side_max), size, (start, goal), clearance, params.max_tries)
-            for _ in range(n_obstacles)
-        ]
-        if None in rects:
-            continue
-        m = Map(size, float(cell_size_m), start, goal, tuple(rects), None, name)
-        if is_reachable(m, clearance):
-            return m
-    raise UsvConfigError(
-        f"{where}: no solvable map after max_tries={params.max_tries} tries "
-        f"(n_obstacles={_plain(params.n_obstacles)}, "
-        f"obstacle_size_cells={_plain(params.obstacle_size_cells)}, size={list(size)})"
-    )
-
-
-# ----------------------------------------------------------------------------------------------
-# From config
-# ----------------------------------------------------------------------------------------------
-
-
-def _check_map_config(cfg_map: Any) -> None:
-    """Checks shared by `map_from_config` and `map_pool`: source and resample values."""
-    if cfg_map.source not in SOURCES:
-        raise UsvConfigError(f"map.source: {cfg_map.source!r} is not one of {', '.join(SOURCES)}")
-    if cfg_map.resample not in RESAMPLE_MODES:
-        raise UsvConfigError(
-            f"map.resample: {cfg_map.resample!r} is not one of {', '.join(RESAMPLE_MODES)}"
-        )
-
-
-def map_from_config(cfg_map: Any) -> Map:
-    """The validated map of a `MapConfig`/DictConfig; for source=random, the pool's first map."""
-    _check_map_config(cfg_map)
-    clearance = _clearance(cfg_map.clearance_cells, "map.clearance_cells")
-    if cfg_map.source == "random":
-        return map_pool(cfg_map, 1, cfg_map.seed)[0]
-    if cfg_map.source == "file":
-        if cfg_map.path is None or cfg_map.path == "":
-            raise UsvConfigError("map.path: required when map.source=file")
-        return load_map(cfg_map.path, clearance_cells=clearance)
-    for key in ("start", "goal"):
-        if getattr(cfg_map, key) is None:
-            raise UsvConfigError(f"map.{key}: required when map.source=inline")
-    data = {
-        "name": cfg_map.name,
-        "size": cfg_map.size,
-        "cell_size_m": cfg_map.cell_size_m,
-        "start": cfg_map.start,
-        "goal": cfg_map.goal,
-        "start_heading_deg": cfg_map.start_heading_deg,
-        "obstacles": cfg_map.obstacles,
-    }
-    m = map_from_dict(data, where="map")
-    validate_map(m, clearance_cells=clearance, where="map")
-    return m
-
-
-def map_pool(cfg_map: Any, n: int, seed: int) -> list[Map]:
-    """`n` random maps from `default_rng(seed)` for source=random; else the single fixed map."""
-    _check_map_config(cfg_map)
-    if cfg_map.source != "random":
-        return [map_from_config(cfg_map)]
-    if not isinstance(n, int) or n < 1:
-        raise UsvConfigError(f"map.pool_size: {n!r} must be an integer >= 1")
-    rng = np.random.default_rng(seed)
-    base = cfg_map.name or "random"
-    return [
-        random_map(
-            rng,
-            cfg_map.random,
-            size=cfg_map.size,
-            cell_size_m=cfg_map.cell_size_m,
-            clearance_cells=cfg_map.clearance_cells,
-            name=f"{base}-{seed}-{i}",
-        )
-        for i in range(n)
-    ]
 
 
 # ----------------------------------------------------------------------------------------------

@@ -1,19 +1,20 @@
-"""Pictures in the paper's style: maps with paths (Figure 4) and learning curves (Figures 5-6)."""
+"""Pictures in the paper's style: maps with paths (Figure 4) and learning curves (Figures 5-6).
+
+Figures are made with matplotlib's object API (``Figure`` and the Agg canvas), so drawing them
+changes no global matplotlib state (no backend switch, no pyplot figure manager).
+"""
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.patches import Rectangle
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
-from matplotlib.patches import Rectangle  # noqa: E402
-
-from usv_rl.maps import Map  # noqa: E402
+from usv_rl.maps import Map
 
 PATH_COLORS = {"ddpg": "red", "a2c": "blue", "astar": "darkorange", "shortest": "gray"}
 
@@ -29,7 +30,8 @@ def plot_paths(
     """The map (obstacles black, start red triangle, goal green star) with labelled paths [T, 2]."""
     colors = {**PATH_COLORS, **(colors or {})}
     if ax is None:
-        fig, ax = plt.subplots(figsize=(6, 6))
+        fig = Figure(figsize=(6, 6))
+        ax = fig.subplots()
     else:
         fig = ax.figure
     width, height = m.size
@@ -62,7 +64,8 @@ def plot_curves(
     x: Mapping[str, np.ndarray] | None = None,
 ) -> Figure:
     """Mean over seeds with a min-max band per label; optional moving-average smoothing."""
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig = Figure(figsize=(7, 4))
+    ax = fig.subplots()
     for i, (label, runs) in enumerate(curves.items()):
         runs = [np.asarray(r, dtype=float) for r in runs if len(r)]
         if not runs:
@@ -92,17 +95,15 @@ def plot_curves(
 
 
 def save_png(fig: Figure, path: str | Path) -> Path:
-    """Write the figure as a PNG (creating folders) and close it."""
+    """Write the figure as a PNG (creating folders)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
-    plt.close(fig)
     return path
 
 
 def figure_to_rgb(fig: Figure) -> np.ndarray:
-    """The rendered figure as an RGB uint8 array [H, W, 3] (closes the figure)."""
-    fig.canvas.draw()
-    rgb = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
-    plt.close(fig)
-    return rgb
+    """The rendered figure as an RGB uint8 array [H, W, 3]."""
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    return np.asarray(canvas.buffer_rgba())[..., :3].copy()

@@ -25,8 +25,11 @@ that circles earns about +0.9 a step; offsets of 1 make both angle terms penalti
 from __future__ import annotations
 
 from dataclasses import dataclass
+from enum import StrEnum
 
 import torch
+
+from usv_rl.fields import check_fields, ranged
 
 REWARD_TERMS: tuple[str, ...] = (
     "goal",
@@ -40,22 +43,32 @@ REWARD_TERMS: tuple[str, ...] = (
 )
 
 
+class DistanceMode(StrEnum):
+    """How the distance term rewards progress."""
+
+    sign = "sign"  # the paper: +-distance as the distance to the goal shrinks or grows
+    potential = "potential"  # distance * (d_before - d_after) / step_cells; telescopes
+
+
 @dataclass
 class RewardConfig:
-    """Weights of the reward terms (``conf/reward/*.yaml``)."""
+    """Weights of the reward terms (``conf/reward/*.yaml``); the defaults are ``reward=shaped``."""
 
     name: str = "shaped"
-    goal: float = 100.0
-    collision: float = -2.0
-    distance: float = 1.0
-    distance_mode: str = "potential"  # sign (paper) | potential
-    yaw: float = 0.5
-    yaw_offset: float = 1.0
-    steering: float = 2.0
-    steering_offset: float = 1.0
-    step: float = -0.05
-    turn: float = 0.0
-    turn_start: float = 0.0
+    goal: float = ranged(100.0)
+    collision: float = ranged(-2.0)
+    distance: float = ranged(1.0)
+    distance_mode: DistanceMode = DistanceMode.potential
+    yaw: float = ranged(0.5)
+    yaw_offset: float = ranged(1.0)
+    steering: float = ranged(2.0)
+    steering_offset: float = ranged(1.0)
+    step: float = ranged(-0.05)
+    turn: float = ranged(0.0)
+    turn_start: float = ranged(-3.0)
+
+    def __post_init__(self) -> None:
+        check_fields(self, "reward")
 
 
 def reward_terms(
@@ -73,7 +86,7 @@ def reward_terms(
 ) -> dict[str, torch.Tensor]:
     """Each weighted reward term, shape [N]; the reward is their sum."""
     dtype = distance_after.dtype
-    if cfg.distance_mode == "sign":
+    if cfg.distance_mode == DistanceMode.sign:
         distance = cfg.distance * torch.sign(distance_before - distance_after)
     else:
         distance = cfg.distance * (distance_before - distance_after) / step_cells

@@ -1,4 +1,8 @@
-"""MLflow tracking: a TorchRL `Logger` on an embedded SQLite store, and a Hydra multirun callback.
+"""MLflow tracking: a TorchRL `Logger` on an embedded SQLite store, a Hydra multirun callback, and
+the queries that read runs back (a run's checkpoint for resume, a sweep's runs for Table 4).
+
+One concept, every place usv-rl talks to MLflow, so its store, client and telemetry rules live
+once; hence over 400 lines.
 
 Why not `torchrl.record.loggers.MLFlowLogger`: its `get_logger("mlflow", ...)` builds a `file://`
 store that MLflow 3 refuses, it never ends its run (a second run in one process fails with "run
@@ -23,9 +27,11 @@ import contextlib
 import dataclasses
 import os
 import subprocess
+import sys
 import time
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
+from enum import StrEnum
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 from urllib.parse import urlparse
@@ -37,7 +43,9 @@ from torch import Tensor
 from torchrl.record.loggers import Logger
 from torchrl.record.loggers.common import _make_metrics_safe
 
+from usv_rl.checkpoint import CHECKPOINT_NAME, load_checkpoint
 from usv_rl.errors import UsvConfigError
+from usv_rl.fields import as_schema, check_fields, ranged
 
 try:
     import fcntl
@@ -52,42 +60,41 @@ PARENT_RUN_ENV = "USV_RL_PARENT_RUN_ID"
 PARENT_RUN_TAG = "mlflow.parentRunId"
 GIT_COMMIT_TAG = "mlflow.source.git.commit"
 SWEEP_DIR_TAG = "usv_rl.sweep_dir"
-BACKENDS = ("mlflow", "none")
+CHECKPOINT_TAG = "usv_rl.checkpoint"  # a training run's checkpoint file, for resume=<run id>
 END_STATUSES = ("FINISHED", "KILLED", "FAILED")
 DB_FILE_NAME = "mlflow.db"
 ARTIFACT_DIR_NAME = "mlartifacts"
 GIT_TIMEOUT_S = 5.0
 
 
+class Backend(StrEnum):
+    """Where runs are tracked."""
+
+    mlflow = "mlflow"
+    none = "none"  # nothing is logged
+
+
 @dataclass
 class LoggerConfig:
     """Experiment tracking settings (Hydra group `logger`)."""
 
-    backend: str = "mlflow"  # mlflow | none
+    backend: Backend = Backend.mlflow
     experiment: str = "usv-rl"
     tracking_uri: str | None = None  # None: sqlite:///<store_dir>/mlflow.db (absolute)
     store_dir: str = "outputs"  # relative paths resolve against the working directory
     artifact_dir: str | None = None  # None: <store_dir>/mlartifacts (absolute)
     run_name: str | None = None  # None: MLflow picks a random name
-    log_every: int = 1  # training iterations between two metric logs
+    log_every: int = ranged(1, ge=1)  # training iterations between two metric logs
+
+    def __post_init__(self) -> None:
+        check_fields(self, "logger")
+        if not self.experiment:
+            raise UsvConfigError(f"logger.experiment: {self.experiment!r} must be a non-empty name")
 
 
 def logger_config(cfg: LoggerConfig | DictConfig | Mapping[str, Any]) -> LoggerConfig:
-    """Return `cfg` as a checked `LoggerConfig` (accepts the dataclass, a DictConfig or a dict)."""
-    if not isinstance(cfg, LoggerConfig):
-        data = OmegaConf.to_container(cfg, resolve=True) if isinstance(cfg, DictConfig) else cfg
-        known = {field.name for field in dataclasses.fields(LoggerConfig)}
-        for key in data:
-            if key not in known:
-                raise UsvConfigError(f"logger.{key}: unknown field (known: {sorted(known)})")
-        cfg = LoggerConfig(**data)
-    if cfg.backend not in BACKENDS:
-        raise UsvConfigError(f"logger.backend: {cfg.backend!r} is not one of {list(BACKENDS)}")
-    if not cfg.experiment:
-        raise UsvConfigError(f"logger.experiment: {cfg.experiment!r} must be a non-empty name")
-    if cfg.log_every < 1:
-        raise UsvConfigError(f"logger.log_every: {cfg.log_every} must be >= 1")
-    return cfg
+    """`cfg` as a checked `LoggerConfig` (accepts the dataclass, a DictConfig or a dict)."""
+    return as_schema(cfg, LoggerConfig, "logger")
 
 
 def _store_dir(cfg: LoggerConfig) -> Path:
@@ -178,6 +185,20 @@ def parent_run_id_from_env() -> str | None:
     return os.environ.get(PARENT_RUN_ENV) or None
 
 
+@contextlib.contextmanager
+def nested_under(run_id: str | None) -> Iterator[None]:
+    """Runs started inside the block become children of ``run_id`` (None: no change)."""
+    if run_id is None:
+        yield
+        return
+    before = os.environ.get(PARENT_RUN_ENV)
+    os.environ[PARENT_RUN_ENV] = run_id
+    try:
+        yield
+    finally:
+        _restore_env(PARENT_RUN_ENV, before)
+
+
 def git_commit(path: str | Path | None = None) -> str | None:
     """Short sha of HEAD of the git repo containing `path` (default: this package), or None."""
     where = Path(path) if path is not None else Path(__file__).resolve().parent
@@ -199,7 +220,7 @@ def flatten_params(cfg: Any, sep: str = ".") -> dict[str, str]:
     if dataclasses.is_dataclass(cfg) and not isinstance(cfg, type):
         cfg = OmegaConf.structured(cfg)
     if isinstance(cfg, DictConfig | ListConfig):
-        cfg = OmegaConf.to_container(cfg, resolve=True)
+        cfg = OmegaConf.to_container(cfg, resolve=True, enum_to_str=True)
     if not isinstance(cfg, Mapping):
         raise TypeError(f"log_hparams: expected a mapping, got {type(cfg).__name__}")
     flat: dict[str, str] = {}
@@ -478,7 +499,7 @@ def make_logger(
 ) -> TrackingLogger:
     """`MLflowRunLogger` (nested under the sweep's parent run, if any) or `NullLogger`."""
     cfg = logger_config(cfg_logger)
-    if cfg.backend == "none":
+    if cfg.backend == Backend.none:
         return NullLogger(cfg)
     if parent_run_id is None:
         parent_run_id = parent_run_id_from_env()
@@ -488,8 +509,9 @@ def make_logger(
 class MultirunMLflowCallback(Callback):
     """Hydra callback: one parent run per sweep, created before any job touches the store."""
 
-    def __init__(self, logger_key: str = "logger") -> None:
+    def __init__(self, logger_key: str = "logger", enabled: bool = True) -> None:
         self.logger_key = logger_key
+        self.enabled = enabled
         self.parent_run_id: str | None = None
         self.tracking_uri: str | None = None
         self._env_before_sweep: str | None = None
@@ -498,10 +520,10 @@ class MultirunMLflowCallback(Callback):
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
         """Create store, experiment and parent run; export the parent id to the jobs."""
         node = OmegaConf.select(config, self.logger_key)
-        if node is None:
+        if node is None or not self.enabled:
             return
         cfg = logger_config(node)
-        if cfg.backend == "none":
+        if cfg.backend == Backend.none:
             return
         experiment_id = ensure_experiment(cfg)
         self.tracking_uri = resolve_tracking_uri(cfg)
@@ -552,11 +574,85 @@ def _restore_env(name: str, value: str | None) -> None:
 
 def checkpoint_path_of_run(cfg: LoggerConfig | DictConfig, run_id: str) -> str | None:
     """The checkpoint file a training run recorded in its ``usv_rl.checkpoint`` tag, if any."""
-    if logger_config(cfg).backend != "mlflow":
+    if logger_config(cfg).backend != Backend.mlflow:
         return None
     client = _client(resolve_tracking_uri(cfg))
     try:
         run = client.get_run(run_id)
     except Exception:  # unknown id, or not an MLflow run id at all
         return None
-    return run.data.tags.get("usv_rl.checkpoint")
+    return run.data.tags.get(CHECKPOINT_TAG)
+
+
+def find_checkpoint(resume: str, cfg: LoggerConfig | DictConfig) -> Path:
+    """``resume`` is a checkpoint file, a run folder holding one, or an MLflow run id."""
+    candidate = Path(str(resume))
+    if candidate.is_dir():
+        candidate = candidate / CHECKPOINT_NAME
+    if candidate.is_file():
+        return candidate
+    if candidate.suffix or os.sep in str(resume):
+        raise UsvConfigError(f"resume: {str(resume)!r} is not a checkpoint file or run folder")
+    path = checkpoint_path_of_run(cfg, str(resume))
+    if path is None or not Path(path).is_file():
+        raise UsvConfigError(f"resume: no checkpoint found for MLflow run {str(resume)!r}")
+    return Path(path)
+
+
+def finished_runs(name: str, cfg: LoggerConfig | DictConfig) -> list[dict[str, Any]]:
+    """The FINISHED runs of MLflow experiment ``name`` that trained something (an ``algorithm``
+    tag other than ``table4``): each its run id, tags, last metrics and checkpoint (the file
+    its tag names, else its ``checkpoint.pt`` artifact; ``{}`` when neither is there)."""
+    import tempfile
+
+    uri = resolve_tracking_uri(cfg)
+    missing = f"from_sweep: {name!r} is neither a folder nor an MLflow experiment in {uri}"
+    if uri.startswith("sqlite:///") and not Path(uri.removeprefix("sqlite:///")).is_file():
+        raise UsvConfigError(missing)
+    mlflow = _import_mlflow()
+    client = _client(uri)
+    experiment = client.get_experiment_by_name(name)
+    if experiment is None:
+        raise UsvConfigError(missing)
+    found, token = [], None
+    while True:
+        page = client.search_runs(
+            [experiment.experiment_id],
+            filter_string="attributes.status = 'FINISHED'",
+            page_token=token,
+        )
+        found.extend(page)
+        token = page.token
+        if not token:
+            break
+    runs = []
+    for run in found:
+        if run.data.tags.get("algorithm") in (None, "table4"):
+            continue
+        path = run.data.tags.get(CHECKPOINT_TAG)
+        if not path or not Path(path).is_file():
+            try:
+                folder = tempfile.mkdtemp(prefix="usv-rl-")
+                path = client.download_artifacts(run.info.run_id, CHECKPOINT_NAME, folder)
+            except (mlflow.MlflowException, OSError):
+                path = None
+        state = {**load_checkpoint(path), "path": str(path)} if path else {}
+        runs.append(
+            {
+                "run_id": run.info.run_id,
+                "tags": dict(run.data.tags),
+                "metrics": dict(run.data.metrics),
+                "checkpoint": state,
+            }
+        )
+    return runs
+
+
+def ui_command(cfg: LoggerConfig | DictConfig) -> str:
+    """How to look at the runs: the exact ``mlflow ui`` command for the store, or the server."""
+    uri = resolve_tracking_uri(cfg)
+    if urlparse(uri).scheme in ("http", "https"):
+        return f"open {uri} in a browser"
+    beside_python = Path(sys.executable).with_name("mlflow")
+    mlflow_cli = str(beside_python) if beside_python.is_file() else "mlflow"
+    return f"{mlflow_cli} ui --backend-store-uri {uri}"

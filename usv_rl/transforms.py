@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from enum import StrEnum
 
 import torch
 from tensordict import TensorDictBase
@@ -29,28 +30,25 @@ from torchrl.data import Composite, Unbounded
 from torchrl.envs.transforms import Transform
 from torchrl.envs.transforms.utils import _set_missing_tolerance
 
-from usv_rl.errors import UsvConfigError
-
 RAW_KEYS = ("position", "heading", "goal", "ranges", "nu", "turn_direction")
 
 
-def observation_size(components: Sequence[str], n_rays: int) -> int:
+class ObservationComponent(StrEnum):
+    """One part of the observation vector (the table above)."""
+
+    position = "position"
+    yaw_to_goal = "yaw_to_goal"
+    ranges = "ranges"
+    distance_to_goal = "distance_to_goal"
+    heading = "heading"
+    velocity = "velocity"
+    turn_direction = "turn_direction"
+
+
+def observation_size(components: Sequence[ObservationComponent], n_rays: int) -> int:
     """Length of the observation vector for a component layout."""
-    sizes = {
-        "position": 2,
-        "yaw_to_goal": 1,
-        "ranges": n_rays,
-        "distance_to_goal": 1,
-        "heading": 2,
-        "velocity": 3,
-        "turn_direction": 1,
-    }
-    for name in components:
-        if name not in sizes:
-            raise UsvConfigError(
-                f"env.observation: unknown component {name!r} (choose from {', '.join(sizes)})"
-            )
-    return sum(sizes[name] for name in components)
+    sizes = {"position": 2, "ranges": n_rays, "heading": 2, "velocity": 3}
+    return sum(sizes.get(ObservationComponent(name), 1) for name in components)
 
 
 class USVObservation(Transform):
@@ -61,13 +59,13 @@ class USVObservation(Transform):
         map_size_cells: tuple[int, int],
         max_range_cells: float,
         n_rays: int,
-        components: Sequence[str] = ("position", "yaw_to_goal", "ranges"),
-        velocity_scale_mps: float = 2.5,
+        components: Sequence[ObservationComponent],
+        velocity_scale_mps: float,
         out_key: str = "observation",
         compiled: bool = False,
     ) -> None:
         super().__init__(in_keys=list(RAW_KEYS), out_keys=[out_key])
-        self.components = list(components)
+        self.components = [ObservationComponent(name) for name in components]
         self.n_rays = n_rays
         self.size = observation_size(self.components, n_rays)
         width, height = map_size_cells

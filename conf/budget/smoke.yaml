@@ -1,10 +1,9 @@
-# A run of well under a minute, for tests and for checking an install.
-defaults:
-  - schema
-  - _self_
-
+# A run of well under a minute, for tests and for checking an install (with algo=ddpg_smoke or
+# algo=a2c_smoke).
 name: smoke
 total_frames: 2048
 checkpoint_every: 1
 eval_episodes: 2
 eval_maps: 2
+eval_every: 0
+stop_when_solved: false

@@ -1,14 +1,3 @@
-# Experiment tracking with MLflow (schema: usv_rl.tracking.LoggerConfig).
-# tracking_uri null -> embedded SQLite store, sqlite:///<abs store_dir>/mlflow.db
+# Experiment tracking with MLflow in an embedded SQLite store, outputs/mlflow.db (artifacts in
+# outputs/mlartifacts); tracking_uri=http://HOST:PORT for a server. Fields: usv_rl/tracking.py.
 # View: mlflow ui --backend-store-uri sqlite:///$PWD/outputs/mlflow.db
-defaults:
-  - schema
-  - _self_
-
-backend: mlflow
-experiment: usv-rl
-tracking_uri: null
-store_dir: outputs
-artifact_dir: null
-run_name: null
-log_every: 1

@@ -1,6 +1,2 @@
 # No experiment tracking: make_logger returns a NullLogger.
-defaults:
-  - schema
-  - _self_
-
 backend: none

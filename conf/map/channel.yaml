@@ -1,17 +1,8 @@
 # Two walls crossing the whole map, each with one 40-cell (200 m) gap at opposite ends: the boat
 # must zig-zag north through the first gap and south through the second.
-defaults:
-  - schema
-  - _self_
-
-source: inline
 name: channel
-size: [320, 320]
-cell_size_m: 5.0
 start: [30.0, 160.0]
 goal: [290.0, 160.0]
-start_heading_deg: null
-clearance_cells: 1.0
 obstacles:
   # west wall (x 100-110), gap at y 230-270
   - [100, 0, 110, 230]

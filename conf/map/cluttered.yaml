@@ -1,17 +1,8 @@
 # Open water cluttered with 36 small rectangles (8-22 cells, 40-110 m) on a jittered grid:
 # the straight line is blocked only near the start, but every detour threads between obstacles.
-defaults:
-  - schema
-  - _self_
-
-source: inline
 name: cluttered
-size: [320, 320]
-cell_size_m: 5.0
 start: [15.0, 15.0]
 goal: [305.0, 305.0]
-start_heading_deg: null
-clearance_cells: 1.0
 obstacles:
   - [37, 28, 55, 49]
   - [27, 87, 47, 98]

@@ -1,17 +1,8 @@
 # A harbour basin on the northern coast, closed by two breakwaters with a 30-cell (150 m) entrance;
 # the boat starts offshore in the south-east, passes an islet and berths behind a jetty.
-defaults:
-  - schema
-  - _self_
-
-source: inline
 name: harbor
-size: [320, 320]
-cell_size_m: 5.0
 start: [300.0, 30.0]
 goal: [120.0, 262.0]
-start_heading_deg: null
-clearance_cells: 1.0
 obstacles:
   # coast / quay along the north edge
   - [0, 290, 320, 320]

@@ -1,19 +1,10 @@
-# The paper's setting (Sec. 4): a 320x320 grid of 5 m cells, start near one corner, goal near the
-# opposite one, axis-aligned rectangular obstacles in the spirit of Figure 4. The straight line is
+# The paper's setting (Sec. 4): the schema's 320x320 grid of 5 m cells, start near one corner, goal
+# near the opposite one, axis-aligned rectangular obstacles in the spirit of Figure 4. The line is
 # blocked by two central blocks; the shortest obstacle-free route (point boat, 1-cell clearance)
 # passes west of them with five turns, about 2250 m long (straight line: 1980 m).
-defaults:
-  - schema
-  - _self_
-
-source: inline
 name: paper
-size: [320, 320]
-cell_size_m: 5.0
 start: [20.0, 20.0]
 goal: [300.0, 300.0]
-start_heading_deg: null
-clearance_cells: 1.0
 obstacles:
   - [90, 110, 170, 230]
   - [150, 90, 230, 170]

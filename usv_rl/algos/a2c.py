@@ -27,9 +27,9 @@ Per batch, with ``V`` the critic, ``d`` = ``("next", "done")`` and ``term`` = ``
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from enum import StrEnum
 from typing import Any
 
 import torch
@@ -40,15 +40,20 @@ from torchrl.collectors import Collector
 from torchrl.data import Bounded, Categorical, TensorSpec
 from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
-from torchrl.modules import MLP, ProbabilisticActor, TanhNormal, ValueOperator
+from torchrl.modules import ProbabilisticActor, TanhNormal, ValueOperator
 from torchrl.objectives import A2CLoss, ValueEstimators
 
-from usv_rl.algos import ACTIVATIONS, TRANSITION_KEYS, make_batch_collector
+from usv_rl.algos import common
 from usv_rl.errors import UsvConfigError
+from usv_rl.fields import check_fields, ranged
 
-CRITIC_LOSSES = ("l2", "smooth_l1", "l1")
 
-BATCH_KEYS = TRANSITION_KEYS
+class CriticLoss(StrEnum):
+    """The critic's regression loss."""
+
+    l2 = "l2"
+    smooth_l1 = "smooth_l1"
+    l1 = "l1"
 
 
 @dataclass
@@ -57,91 +62,45 @@ class A2CConfig:
 
     name: str = "a2c"
     # networks: actor 19 -> 256 -> 256 -> 2 x (loc, scale) or 5 logits; critic 19 -> 256 -> 256 -> 1
-    hidden_sizes: list[int] = field(default_factory=lambda: [256, 256])
-    activation: str = "tanh"  # relu | tanh | elu
-    init_scale: float = 1.0  # policy std (before tanh) where the scale output is 0
-    min_scale: float = 1e-4  # lower bound of that std
+    hidden_sizes: list[int] = ranged(factory=lambda: [256, 256], ge=1)
+    activation: common.Activation = common.Activation.tanh
+    init_scale: float = ranged(1.0, gt=0)  # policy std (before tanh) where the scale output is 0
+    min_scale: float = ranged(1e-4, gt=0)  # lower bound of that std
     # optimisation: one Adam over actor and critic
-    lr: float = 1e-3  # the paper's learning rate (section 3.2.3)
+    lr: float = ranged(1e-3, gt=0)  # the paper's learning rate (section 3.2.3)
     anneal_lr: bool = False  # decay lr linearly to 0 over lr_annealing_frames
-    lr_annealing_frames: int = 1_000_000
-    max_grad_norm: float | None = 0.5  # L2 clip over all parameters; None: no clipping
-    updates_per_batch: int = 1  # gradient steps on each whole batch (1 = plain A2C)
+    lr_annealing_frames: int = ranged(1_000_000, ge=1)
+    max_grad_norm: float | None = ranged(0.5, gt=0)  # L2 clip over all parameters; None: none
+    updates_per_batch: int = ranged(1, ge=1)  # gradient steps on each whole batch (1 = A2C)
     # loss
-    gamma: float = 0.99
-    gae_lambda: float = 0.95
+    gamma: float = ranged(0.99, gt=0, le=1)
+    gae_lambda: float = ranged(0.95, gt=0, le=1)
     normalize_advantage: bool = True  # standardise the advantages of each batch
-    entropy_coef: float = 0.01
-    critic_coef: float = 0.5
-    critic_loss: str = "l2"  # l2 | smooth_l1 | l1
-    samples_mc_entropy: int = 1  # Monte-Carlo samples for the TanhNormal entropy
+    entropy_coef: float = ranged(0.01, ge=0)
+    critic_coef: float = ranged(0.5, ge=0)
+    critic_loss: CriticLoss = CriticLoss.l2
+    samples_mc_entropy: int = ranged(1, ge=1)  # Monte-Carlo samples for the TanhNormal entropy
     # collection: on-policy, no replay
-    num_envs: int = 16
-    frames_per_batch: int = 1024  # 64 steps per boat per batch
-    init_random_frames: int = 0  # uniform-random warm-up frames (no learning from them)
+    num_envs: int = ranged(16, ge=1)
+    frames_per_batch: int = ranged(1024, ge=1)  # 64 steps per boat per batch
+    init_random_frames: int = ranged(0, ge=0)  # uniform-random warm-up frames (no learning)
 
-
-def validate_a2c_config(cfg: A2CConfig) -> None:
-    """Raise :class:`UsvConfigError` naming the first bad ``algo.*`` field."""
-    if cfg.activation not in ACTIVATIONS:
-        raise UsvConfigError(
-            f"algo.activation: {cfg.activation!r} is not one of {list(ACTIVATIONS)}"
-        )
-    if cfg.critic_loss not in CRITIC_LOSSES:
-        raise UsvConfigError(
-            f"algo.critic_loss: {cfg.critic_loss!r} is not one of {list(CRITIC_LOSSES)}"
-        )
-    if len(cfg.hidden_sizes) == 0 or any(int(h) < 1 for h in cfg.hidden_sizes):
-        raise UsvConfigError(f"algo.hidden_sizes: {list(cfg.hidden_sizes)} must be positive sizes")
-    positive = ("lr", "lr_annealing_frames", "updates_per_batch", "samples_mc_entropy")
-    positive += ("num_envs", "frames_per_batch", "min_scale")
-    for name in positive:
-        if not getattr(cfg, name) > 0:
-            raise UsvConfigError(f"algo.{name}: {getattr(cfg, name)} must be > 0")
-    for name in ("gamma", "gae_lambda"):
-        if not 0.0 < getattr(cfg, name) <= 1.0:
-            raise UsvConfigError(f"algo.{name}: {getattr(cfg, name)} must be in (0, 1]")
-    for name in ("entropy_coef", "critic_coef", "init_random_frames"):
-        if getattr(cfg, name) < 0:
-            raise UsvConfigError(f"algo.{name}: {getattr(cfg, name)} must be >= 0")
-    if not cfg.init_scale > cfg.min_scale:
-        raise UsvConfigError(
-            f"algo.init_scale: {cfg.init_scale} must be > min_scale={cfg.min_scale}"
-        )
-    if cfg.max_grad_norm is not None and not cfg.max_grad_norm > 0:
-        raise UsvConfigError(f"algo.max_grad_norm: {cfg.max_grad_norm} must be > 0 or null")
-    if cfg.frames_per_batch % cfg.num_envs:
-        raise UsvConfigError(
-            f"algo.frames_per_batch: {cfg.frames_per_batch} is not a multiple of "
-            f"num_envs={cfg.num_envs}"
-        )
-
-
-def _mlp(cfg: A2CConfig, in_features: int, out_features: int) -> MLP:
-    """Fully connected net with the configured hidden sizes and activation."""
-    return MLP(
-        in_features=in_features,
-        out_features=out_features,
-        num_cells=[int(h) for h in cfg.hidden_sizes],
-        activation_class=ACTIVATIONS[cfg.activation],
-    )
-
-
-def _box(action_spec: Bounded) -> tuple[torch.Tensor, torch.Tensor]:
-    """Per-dimension (low, high) of a (possibly batched) Bounded action spec."""
-    dim = action_spec.shape[-1]
-    low = torch.as_tensor(action_spec.space.low).reshape(-1, dim)[0].float()
-    high = torch.as_tensor(action_spec.space.high).reshape(-1, dim)[0].float()
-    return low, high
+    def __post_init__(self) -> None:
+        check_fields(self, "algo")
+        common.check_collection(self)
+        if not self.init_scale > self.min_scale:
+            raise UsvConfigError(
+                f"algo.init_scale: {self.init_scale} must be > min_scale={self.min_scale}"
+            )
 
 
 def make_actor(cfg: A2CConfig, obs_dim: int, action_spec: TensorSpec) -> ProbabilisticActor:
     """pi(a|s): TanhNormal on a Bounded action spec, Categorical on a Categorical one."""
     if isinstance(action_spec, Bounded):
-        low, high = _box(action_spec)
+        low, high = common.action_bounds(action_spec, "A2C")
         scale_mapping = f"biased_softplus_{cfg.init_scale!r}_{cfg.min_scale!r}"
         net = nn.Sequential(
-            _mlp(cfg, obs_dim, 2 * low.numel()),
+            common.mlp(cfg.hidden_sizes, cfg.activation, obs_dim, 2 * low.numel()),
             NormalParamExtractor(scale_mapping=scale_mapping, scale_lb=cfg.min_scale),
         )
         module = TensorDictModule(net, in_keys=["observation"], out_keys=["loc", "scale"])
@@ -156,7 +115,7 @@ def make_actor(cfg: A2CConfig, obs_dim: int, action_spec: TensorSpec) -> Probabi
         )
     if isinstance(action_spec, Categorical):
         n = int(action_spec.n)
-        net = _mlp(cfg, obs_dim, n)
+        net = common.mlp(cfg.hidden_sizes, cfg.activation, obs_dim, n)
         module = TensorDictModule(net, in_keys=["observation"], out_keys=["logits"])
         return ProbabilisticActor(
             module,
@@ -172,7 +131,9 @@ def make_actor(cfg: A2CConfig, obs_dim: int, action_spec: TensorSpec) -> Probabi
 
 def make_critic(cfg: A2CConfig, obs_dim: int) -> ValueOperator:
     """V(s): ``observation`` -> 256 -> 256 -> 1 ``state_value``."""
-    return ValueOperator(_mlp(cfg, obs_dim, 1), in_keys=["observation"])
+    return ValueOperator(
+        common.mlp(cfg.hidden_sizes, cfg.activation, obs_dim, 1), in_keys=["observation"]
+    )
 
 
 def make_loss(cfg: A2CConfig, actor: ProbabilisticActor, critic: ValueOperator) -> A2CLoss:
@@ -184,7 +145,7 @@ def make_loss(cfg: A2CConfig, actor: ProbabilisticActor, critic: ValueOperator) 
         samples_mc_entropy=cfg.samples_mc_entropy,
         entropy_coeff=cfg.entropy_coef,
         critic_coeff=cfg.critic_coef,
-        loss_critic_type=cfg.critic_loss,
+        loss_critic_type=str(cfg.critic_loss),
     )
     loss.make_value_estimator(
         ValueEstimators.GAE,
@@ -214,17 +175,6 @@ def learning_rate(cfg: A2CConfig, frames: int) -> float:
     if not cfg.anneal_lr:
         return cfg.lr
     return cfg.lr * max(0.0, 1.0 - frames / cfg.lr_annealing_frames)
-
-
-def make_collector(
-    cfg: Any,
-    env: EnvBase,
-    policy: Any,
-    *,
-    total_frames: int = -1,
-) -> Collector:
-    """Single-process collector yielding ``[num_envs, frames_per_batch / num_envs]`` batches."""
-    return make_batch_collector(cfg, env, policy, total_frames=total_frames)
 
 
 def a2c_update(
@@ -265,10 +215,9 @@ class GreedyPolicy(TensorDictModuleBase):
 
 
 class A2CAgent:
-    """The pieces above wired together for the shared training loop in :mod:`usv_rl.train`."""
+    """The pieces above wired together as an :class:`usv_rl.algos.Agent` for the training loop."""
 
     def __init__(self, cfg: A2CConfig, env: EnvBase) -> None:
-        validate_a2c_config(cfg)
         self.cfg = cfg
         obs_dim = env.observation_spec["observation"].shape[-1]
         self.actor = make_actor(cfg, obs_dim, env.action_spec)
@@ -285,9 +234,10 @@ class A2CAgent:
 
     def make_collector(self, env: EnvBase, *, total_frames: int, warmup: bool = True) -> Collector:
         """The collector; ``warmup=False`` (resuming) skips the random warm-up frames."""
-        cfg = self.cfg if warmup else dataclasses.replace(self.cfg, init_random_frames=0)
-        self._random_frames = cfg.init_random_frames
-        return make_collector(cfg, env, self.policy, total_frames=total_frames)
+        self._random_frames = self.cfg.init_random_frames if warmup else 0
+        return common.make_collector(
+            self.cfg, env, self.policy, total_frames=total_frames, warmup=warmup
+        )
 
     def learn(self, batch: TensorDictBase, frames: int) -> dict[str, float]:
         """GAE on the batch, then ``updates_per_batch`` gradient steps on all of it."""
@@ -297,16 +247,15 @@ class A2CAgent:
         stats = {"lr": lr}
         if frames - batch.numel() < self._random_frames:  # collected by the random policy
             return stats
-        data = compute_advantage(self.loss, batch.select(*BATCH_KEYS))
+        data = compute_advantage(self.loss, batch.select(*common.TRANSITION_KEYS))
         stats["advantage_abs"] = float(data["advantage"].abs().mean())
         stats["value"] = float(data["state_value"].mean())
         stats["value_target"] = float(data["value_target"].mean())
-        totals: dict[str, float] = {}
-        for _ in range(self.cfg.updates_per_batch):
-            for key, value in a2c_update(data, self.loss, self.optimizer, self.cfg).items():
-                totals[key] = totals.get(key, 0.0) + value
-        stats.update({key: value / self.cfg.updates_per_batch for key, value in totals.items()})
-        return stats
+        updates = [
+            a2c_update(data, self.loss, self.optimizer, self.cfg)
+            for _ in range(self.cfg.updates_per_batch)
+        ]
+        return {**stats, **common.mean_stats(updates)}
 
     def state_dict(self) -> dict[str, Any]:
         """Actor and critic parameters and the optimiser state."""

@@ -1,8 +1,9 @@
 """DDPG builders for the USV task (paper sections 2.1, 3.2.2, 3.2.3 and Algorithm 1).
 
 Shaped like TorchRL's ``sota-implementations/ddpg/utils.py``: one small builder per piece
-(actor, critic, OU exploration, loss, soft update, optimizers, replay buffer, collector) and
-:func:`ddpg_update` for one gradient step.
+(actor, critic, OU exploration, loss, soft update, optimizers, replay buffer) and
+:func:`ddpg_update` for one gradient step. One algorithm, its schema and its agent, a little
+over 400 lines because the n-step replay below is explained where it is built.
 
 How the n-step ("macro action", section 3.2.2) target is built in torchrl 0.14.1:
 
@@ -31,10 +32,11 @@ With ``n_steps=1`` no transform is used and this is eq. (1) of the paper.
 
 from __future__ import annotations
 
-import dataclasses
 import math
+import warnings
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from enum import StrEnum
 from typing import Any, NamedTuple
 
 import torch
@@ -49,15 +51,30 @@ from torchrl.data.replay_buffers.samplers import (
     RandomSampler,
 )
 from torchrl.envs import EnvBase, MultiStepTransform
-from torchrl.modules import MLP, OrnsteinUhlenbeckProcessModule, TanhModule, ValueOperator
+from torchrl.modules import OrnsteinUhlenbeckProcessModule, TanhModule, ValueOperator
 from torchrl.objectives import DDPGLoss, SoftUpdate, ValueEstimators
 
-from usv_rl.algos import ACTIVATIONS, TRANSITION_KEYS, make_batch_collector
+from usv_rl.algos import common
 from usv_rl.errors import UsvConfigError
+from usv_rl.fields import check_fields, ranged
 
-REPLAY_CHOICES = ("uniform", "prioritized", "prioritized_sequences")
+# torchrl 0.14.1's PrioritizedSampler hands numpy a tensor in np.ravel_multi_index, which
+# numpy 2 answers with a DeprecationWarning on every training; the result is right. Silence that
+# one warning, from that one module.
+warnings.filterwarnings(
+    "ignore",
+    message=r"__array__ implementation doesn't accept a copy keyword",
+    category=DeprecationWarning,
+    module=r"torchrl\.data\.replay_buffers\.samplers\.prioritized",
+)
 
-REPLAY_KEYS = TRANSITION_KEYS
+
+class Replay(StrEnum):
+    """How the replay buffer samples."""
+
+    uniform = "uniform"
+    prioritized = "prioritized"  # transitions by |TD error| ** alpha
+    prioritized_sequences = "prioritized_sequences"  # slice_len-long runs by priority
 
 
 @dataclass
@@ -66,35 +83,50 @@ class DDPGConfig:
 
     name: str = "ddpg"
     # networks (section 3.2.3): 19 -> 256 -> 256 -> 2 actor, (19 + 2) -> 256 -> 256 -> 1 critic
-    hidden_sizes: list[int] = field(default_factory=lambda: [256, 256])
-    activation: str = "relu"  # not given in the paper; ReLU as in Lillicrap et al.
-    actor_lr: float = 1e-3
-    critic_lr: float = 1e-3
-    weight_decay: float = 0.0
-    grad_clip: float | None = None  # max grad L2 norm per network; None: no clipping
-    gamma: float = 0.99
-    tau: float = 0.005  # soft update, eq. (4)
+    hidden_sizes: list[int] = ranged(factory=lambda: [256, 256], ge=1)
+    activation: common.Activation = (
+        common.Activation.relu
+    )  # not given in the paper; ReLU as in Lillicrap et al.
+    actor_lr: float = ranged(1e-3, gt=0)
+    critic_lr: float = ranged(1e-3, gt=0)
+    weight_decay: float = ranged(0.0, ge=0)
+    grad_clip: float | None = ranged(None, gt=0)  # max grad L2 norm per network; None: no clip
+    gamma: float = ranged(0.99, gt=0, le=1)
+    tau: float = ranged(0.005, gt=0, le=1)  # soft update, eq. (4)
     # replay (Algorithm 1)
-    batch_size: int = 256
-    buffer_size: int = 1_000_000
-    n_steps: int = 8  # macro-action reward sum of section 3.2.2; 1 = plain DDPG
-    replay: str = "prioritized"  # uniform | prioritized | prioritized_sequences
-    alpha: float = 0.6  # priority exponent
-    beta: float = 0.4  # importance-sampling exponent at the start ...
-    beta_final: float = 1.0  # ... annealed linearly to this over beta_annealing_frames
-    beta_annealing_frames: int = 1_000_000
-    slice_len: int = 8  # sequence length for prioritized_sequences
+    batch_size: int = ranged(256, ge=1)
+    buffer_size: int = ranged(1_000_000, ge=1)
+    n_steps: int = ranged(8, ge=1)  # macro-action reward sum of section 3.2.2; 1 = plain DDPG
+    replay: Replay = Replay.prioritized
+    alpha: float = ranged(0.6, ge=0)  # priority exponent
+    beta: float = ranged(0.4, ge=0)  # importance-sampling exponent at the start ...
+    beta_final: float = ranged(1.0, ge=0)  # ... annealed linearly to this over ...
+    beta_annealing_frames: int = ranged(200_000, ge=1)  # ... this many frames
+    slice_len: int = ranged(8, ge=1)  # sequence length for prioritized_sequences
     # OU exploration (Algorithm 1 line 4): dx = theta (mu - x) dt + sigma sqrt(dt) W
-    ou_theta: float = 0.15
-    ou_sigma: float = 0.2
-    ou_sigma_min: float = 0.05  # sigma is annealed linearly to this over ou_annealing_frames
-    ou_dt: float = 1.0  # Lillicrap et al.'s discretisation; stationary std ~0.38, ~7-step memory
-    ou_annealing_frames: int = 500_000
+    ou_theta: float = ranged(0.15, gt=0)
+    ou_sigma: float = ranged(0.2, gt=0)
+    ou_sigma_min: float = ranged(0.05, ge=0)  # sigma anneals linearly to this over ...
+    ou_annealing_frames: int = ranged(150_000, ge=1)  # ... this many frames
+    ou_dt: float = ranged(1.0, gt=0)  # Lillicrap et al.'s step; stationary std ~0.38, ~7 steps
     # collection: the paper trains 2000 episodes of at most 500 steps (<= 1M frames)
-    num_envs: int = 16
-    frames_per_batch: int = 1024  # 64 steps per boat per batch
-    init_random_frames: int = 10_240
-    utd_ratio: float = 0.25  # gradient updates per collected frame
+    num_envs: int = ranged(16, ge=1)
+    frames_per_batch: int = ranged(1024, ge=1)  # 64 steps per boat per batch
+    init_random_frames: int = ranged(10_240, ge=0)
+    utd_ratio: float = ranged(0.25, gt=0)  # gradient updates per collected frame
+
+    def __post_init__(self) -> None:
+        check_fields(self, "algo")
+        common.check_collection(self)
+        if not self.ou_sigma_min <= self.ou_sigma:
+            raise UsvConfigError(
+                f"algo.ou_sigma_min: {self.ou_sigma_min} must be <= ou_sigma={self.ou_sigma}"
+            )
+        if self.replay == Replay.prioritized_sequences and self.batch_size % self.slice_len:
+            raise UsvConfigError(
+                f"algo.batch_size: {self.batch_size} is not a multiple of "
+                f"slice_len={self.slice_len}"
+            )
 
 
 class DDPGOptimizers(NamedTuple):
@@ -104,65 +136,10 @@ class DDPGOptimizers(NamedTuple):
     critic: torch.optim.Optimizer
 
 
-def validate_ddpg_config(cfg: DDPGConfig) -> None:
-    """Raise :class:`UsvConfigError` naming the first bad ``algo.*`` field."""
-    if cfg.replay not in REPLAY_CHOICES:
-        raise UsvConfigError(f"algo.replay: {cfg.replay!r} is not one of {list(REPLAY_CHOICES)}")
-    if cfg.activation not in ACTIVATIONS:
-        raise UsvConfigError(
-            f"algo.activation: {cfg.activation!r} is not one of {list(ACTIVATIONS)}"
-        )
-    if len(cfg.hidden_sizes) == 0 or any(int(h) < 1 for h in cfg.hidden_sizes):
-        raise UsvConfigError(f"algo.hidden_sizes: {list(cfg.hidden_sizes)} must be positive sizes")
-    positive = ("actor_lr", "critic_lr", "batch_size", "buffer_size", "n_steps", "slice_len")
-    positive += ("ou_theta", "ou_sigma", "ou_dt", "ou_annealing_frames", "num_envs")
-    positive += ("frames_per_batch", "utd_ratio", "beta_annealing_frames")
-    for name in positive:
-        if not getattr(cfg, name) > 0:
-            raise UsvConfigError(f"algo.{name}: {getattr(cfg, name)} must be > 0")
-    for name in ("gamma", "tau"):
-        if not 0.0 < getattr(cfg, name) <= 1.0:
-            raise UsvConfigError(f"algo.{name}: {getattr(cfg, name)} must be in (0, 1]")
-    for name in ("alpha", "beta", "beta_final", "weight_decay", "init_random_frames"):
-        if getattr(cfg, name) < 0:
-            raise UsvConfigError(f"algo.{name}: {getattr(cfg, name)} must be >= 0")
-    if not 0.0 <= cfg.ou_sigma_min <= cfg.ou_sigma:
-        raise UsvConfigError(
-            f"algo.ou_sigma_min: {cfg.ou_sigma_min} must be in [0, ou_sigma={cfg.ou_sigma}]"
-        )
-    if cfg.grad_clip is not None and not cfg.grad_clip > 0:
-        raise UsvConfigError(f"algo.grad_clip: {cfg.grad_clip} must be > 0 or null")
-    if cfg.frames_per_batch % cfg.num_envs:
-        raise UsvConfigError(
-            f"algo.frames_per_batch: {cfg.frames_per_batch} is not a multiple of "
-            f"num_envs={cfg.num_envs}"
-        )
-    if cfg.replay == "prioritized_sequences" and cfg.batch_size % cfg.slice_len:
-        raise UsvConfigError(
-            f"algo.batch_size: {cfg.batch_size} is not a multiple of slice_len={cfg.slice_len}"
-        )
-
-
-def _action_bounds(action_spec: TensorSpec) -> tuple[torch.Tensor, torch.Tensor]:
-    """Per-dimension (low, high) of a (possibly batched) Bounded action spec."""
-    if not isinstance(action_spec, Bounded):
-        kind = type(action_spec).__name__
-        raise UsvConfigError(f"env.action_space: DDPG needs a Bounded action spec, got {kind}")
-    dim = action_spec.shape[-1]
-    low = torch.as_tensor(action_spec.space.low).reshape(-1, dim)[0].float()
-    high = torch.as_tensor(action_spec.space.high).reshape(-1, dim)[0].float()
-    return low, high
-
-
 def make_actor(cfg: DDPGConfig, obs_dim: int, action_spec: TensorSpec) -> TensorDictSequential:
     """mu(s): ``observation`` -> MLP (19 -> 256 -> 256 -> 2) -> tanh onto the box -> ``action``."""
-    low, high = _action_bounds(action_spec)
-    net = MLP(
-        in_features=obs_dim,
-        out_features=low.numel(),
-        num_cells=[int(h) for h in cfg.hidden_sizes],
-        activation_class=ACTIVATIONS[cfg.activation],
-    )
+    low, high = common.action_bounds(action_spec, "DDPG")
+    net = common.mlp(cfg.hidden_sizes, cfg.activation, obs_dim, low.numel())
     return TensorDictSequential(
         TensorDictModule(net, in_keys=["observation"], out_keys=["param"]),
         TanhModule(in_keys=["param"], out_keys=["action"], low=low, high=high),
@@ -172,12 +149,7 @@ def make_actor(cfg: DDPGConfig, obs_dim: int, action_spec: TensorSpec) -> Tensor
 def make_critic(cfg: DDPGConfig, obs_dim: int, action_dim: int) -> ValueOperator:
     """Q(s, a): (``observation``, ``action``) -> 256 -> 256 -> 1 ``state_action_value``."""
     # The paper's "input layer: total state and action size 20" is a typo: 19 + 2 = 21.
-    net = MLP(
-        in_features=obs_dim + action_dim,
-        out_features=1,
-        num_cells=[int(h) for h in cfg.hidden_sizes],
-        activation_class=ACTIVATIONS[cfg.activation],
-    )
+    net = common.mlp(cfg.hidden_sizes, cfg.activation, obs_dim + action_dim, 1)
     return ValueOperator(net, in_keys=["observation", "action"])
 
 
@@ -193,7 +165,7 @@ def make_exploration_policy(
     ``sigma_min`` schedule counts steps of the current episode, so it is left off.
     Call :func:`set_exploration_frames` once per collected batch.
     """
-    low, high = _action_bounds(action_spec)
+    low, high = common.action_bounds(action_spec, "DDPG")
     ou = OrnsteinUhlenbeckProcessModule(
         spec=Bounded(low=low, high=high, shape=low.shape),
         eps_init=1.0,
@@ -270,13 +242,13 @@ def make_replay_buffer(
     on the CPU.
     """
     capacity = buffer_capacity(cfg)
-    if cfg.replay == "uniform":
+    if cfg.replay == Replay.uniform:
         sampler = RandomSampler()
-    elif cfg.replay == "prioritized":
+    elif cfg.replay == Replay.prioritized:
         sampler = PrioritizedSampler(
             max_capacity=capacity, alpha=cfg.alpha, beta=cfg.beta, device="cpu"
         )
-    elif cfg.replay == "prioritized_sequences":
+    else:
         # Two-level sampling of Algorithm 1: sequence starts drawn by priority, then slice_len
         # consecutive transitions of the same boat and episode.
         sampler = PrioritizedSliceSampler(
@@ -291,8 +263,6 @@ def make_replay_buffer(
             strict_length=True,
             cache_values=True,  # boundaries are recomputed after each write, not each sample
         )
-    else:
-        raise UsvConfigError(f"algo.replay: {cfg.replay!r} is not one of {list(REPLAY_CHOICES)}")
     transform = None
     if cfg.n_steps > 1:
         transform = MultiStepTransform(
@@ -307,10 +277,10 @@ def make_replay_buffer(
 
 
 def extend_buffer(buffer: TensorDictReplayBuffer, data: TensorDictBase) -> torch.Tensor:
-    """Write a collector batch ``[num_envs, T]`` (only :data:`REPLAY_KEYS`); returns the indices."""
+    """Write a collector batch ``[num_envs, T]`` (only the transition keys); returns indices."""
     if data.ndim != 2:
         raise ValueError(f"expected a [num_envs, T] batch, got batch_size {tuple(data.shape)}")
-    return buffer.extend(data.select(*REPLAY_KEYS))
+    return buffer.extend(data.select(*common.TRANSITION_KEYS))
 
 
 def set_beta(buffer: TensorDictReplayBuffer, cfg: DDPGConfig, frames: int) -> float | None:
@@ -322,17 +292,6 @@ def set_beta(buffer: TensorDictReplayBuffer, cfg: DDPGConfig, frames: int) -> fl
     beta = cfg.beta + (cfg.beta_final - cfg.beta) * fraction
     sampler.beta = beta
     return beta
-
-
-def make_collector(
-    cfg: Any,
-    env: EnvBase,
-    policy: Any,
-    *,
-    total_frames: int = -1,
-) -> Collector:
-    """Single-process collector yielding ``[num_envs, frames_per_batch / num_envs]`` batches."""
-    return make_batch_collector(cfg, env, policy, total_frames=total_frames)
 
 
 def updates_per_batch(cfg: DDPGConfig) -> int:
@@ -400,10 +359,9 @@ def ddpg_update(
 
 
 class DDPGAgent:
-    """The pieces above wired together for the shared training loop in :mod:`usv_rl.train`."""
+    """The pieces above wired together as an :class:`usv_rl.algos.Agent` for the training loop."""
 
     def __init__(self, cfg: DDPGConfig, env: EnvBase) -> None:
-        validate_ddpg_config(cfg)
         self.cfg = cfg
         obs_dim = env.observation_spec["observation"].shape[-1]
         self.actor = make_actor(cfg, obs_dim, env.action_spec)
@@ -421,8 +379,9 @@ class DDPGAgent:
 
     def make_collector(self, env: EnvBase, *, total_frames: int, warmup: bool = True) -> Collector:
         """The collector; ``warmup=False`` (resuming) skips the random warm-up frames."""
-        cfg = self.cfg if warmup else dataclasses.replace(self.cfg, init_random_frames=0)
-        return make_collector(cfg, env, self.policy, total_frames=total_frames)
+        return common.make_collector(
+            self.cfg, env, self.policy, total_frames=total_frames, warmup=warmup
+        )
 
     def learn(self, batch: TensorDictBase, frames: int) -> dict[str, float]:
         """Store the batch, then ``updates_per_batch`` gradient steps once warm-up is over."""
@@ -433,16 +392,18 @@ class DDPGAgent:
         extend_buffer(self.buffer, batch)
         if frames < self.cfg.init_random_frames or len(self.buffer) < self.cfg.batch_size:
             return stats
-        totals: dict[str, float] = {}
-        n_updates = updates_per_batch(self.cfg)
-        for _ in range(n_updates):
-            sample = self.buffer.sample()
-            for key, value in ddpg_update(
-                sample, self.loss, self.optimizers, self.target_updater, self.buffer, self.cfg
-            ).items():
-                totals[key] = totals.get(key, 0.0) + value
-        stats.update({key: value / n_updates for key, value in totals.items()})
-        return stats
+        updates = [
+            ddpg_update(
+                self.buffer.sample(),
+                self.loss,
+                self.optimizers,
+                self.target_updater,
+                self.buffer,
+                self.cfg,
+            )
+            for _ in range(updates_per_batch(self.cfg))
+        ]
+        return {**stats, **common.mean_stats(updates)}
 
     def state_dict(self) -> dict[str, Any]:
         """Networks with their targets, optimisers, and a summary of the replay buffer."""

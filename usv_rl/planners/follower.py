@@ -25,35 +25,26 @@ from tensordict.nn import TensorDictModuleBase
 
 from usv_rl.dynamics import wrap_angle
 from usv_rl.errors import UsvConfigError
+from usv_rl.fields import check_fields, ranged
 
 
 @dataclass
 class FollowerConfig:
-    """LOS guidance settings; ``max_turn_deg`` is the env's steering authority per step."""
+    """LOS guidance settings (``planner.follower``)."""
 
-    max_turn_deg: float = 30.0
     # One kinematic step (5 cells): shorter look-aheads zig-zag, longer ones cut the corners of
     # grid paths that run 1-2 cells from obstacles (tuned on A* plans of 64 maps).
-    lookahead_cells: float = 5.0
-    acceptance_cells: float = 2.0
+    lookahead_cells: float = ranged(5.0, gt=0)
+    acceptance_cells: float = ranged(2.0, ge=0)
 
-    def validate(self, where: str = "follower") -> None:
-        """Raise UsvConfigError for out-of-range fields."""
-        for name in ("max_turn_deg", "lookahead_cells"):
-            value = getattr(self, name)
-            if not value > 0:
-                raise UsvConfigError(f"{where}.{name}: {value!r} must be > 0")
-        if not self.acceptance_cells >= 0:
-            raise UsvConfigError(
-                f"{where}.acceptance_cells: {self.acceptance_cells!r} must be >= 0"
-            )
+    def __post_init__(self) -> None:
+        check_fields(self, "planner.follower")
 
 
-def follower_config(env_cfg: Any, **changes: float) -> FollowerConfig:
-    """A FollowerConfig whose ``max_turn_deg`` is the one the env's motion model uses."""
+def max_turn_deg(env_cfg: Any) -> float:
+    """The steering authority per step (degrees) of the env's motion model."""
     model = env_cfg.fossen if env_cfg.dynamics == "fossen3dof" else env_cfg.kinematic
-    fields = {"max_turn_deg": float(model.max_turn_deg), **changes}
-    return FollowerConfig(**fields)
+    return float(model.max_turn_deg)
 
 
 def pad_paths(paths: Sequence[np.ndarray]) -> tuple[torch.Tensor, torch.Tensor]:
@@ -76,6 +67,7 @@ class LOSFollower(TensorDictModuleBase):
     Args:
         paths: one waypoint path [K_i, 2] (cells, start .. goal) per boat.
         config: guidance settings.
+        max_turn_deg: the env's steering authority per step (:func:`max_turn_deg`).
         discrete_steer: for a discrete action space, its steering fractions; the action is then
             the index of the one nearest the wanted steer.
     """
@@ -83,12 +75,12 @@ class LOSFollower(TensorDictModuleBase):
     def __init__(
         self,
         paths: Sequence[np.ndarray],
-        config: FollowerConfig | None = None,
+        config: FollowerConfig,
+        max_turn_deg: float,
         discrete_steer: Sequence[float] | None = None,
     ) -> None:
         super().__init__()
-        self.config = config or FollowerConfig()
-        self.config.validate()
+        self.config = config
         waypoints, lengths = pad_paths(paths)
         self.in_keys = ["position", "heading"]
         self.out_keys = ["action"]
@@ -100,7 +92,7 @@ class LOSFollower(TensorDictModuleBase):
         self.register_buffer("arc_length", arc)  # [N, K] path length up to each waypoint
         steer_set = None if discrete_steer is None else torch.tensor(discrete_steer)
         self.register_buffer("discrete_steer", steer_set)
-        self.max_turn_rad = math.radians(self.config.max_turn_deg)
+        self.max_turn_rad = math.radians(max_turn_deg)
 
     @property
     def n_boats(self) -> int:

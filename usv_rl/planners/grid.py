@@ -231,22 +231,21 @@ def _segment_clear(ax: float, ay: float, bx: float, by: float, rects: list) -> b
         # Bounding boxes that only touch cannot overlap the open interior.
         if hi_x <= x0 or lo_x >= x1 or hi_y <= y0 or lo_y >= y1:
             continue
-        t_in, t_out = 0.0, 1.0
-        if dx == 0.0:
-            if not (x0 + GEOM_EPS < ax < x1 - GEOM_EPS):
-                continue
-        else:
-            t_a, t_b = (x0 - ax) / dx, (x1 - ax) / dx
-            t_in, t_out = max(t_in, min(t_a, t_b)), min(t_out, max(t_a, t_b))
-        if dy == 0.0:
-            if not (y0 + GEOM_EPS < ay < y1 - GEOM_EPS):
-                continue
-        else:
-            t_a, t_b = (y0 - ay) / dy, (y1 - ay) / dy
-            t_in, t_out = max(t_in, min(t_a, t_b)), min(t_out, max(t_a, t_b))
-        if (t_out - t_in) * length > GEOM_EPS:
+        span = _slab(ax, dx, x0, x1, 0.0, 1.0)
+        span = span and _slab(ay, dy, y0, y1, *span)
+        if span and (span[1] - span[0]) * length > GEOM_EPS:
             return False
     return True
+
+
+def _slab(
+    a: float, d: float, lo: float, hi: float, t_in: float, t_out: float
+) -> tuple[float, float] | None:
+    """The part of [t_in, t_out] where a + t d lies in the open slab (lo, hi); None if none."""
+    if d == 0.0:
+        return (t_in, t_out) if lo + GEOM_EPS < a < hi - GEOM_EPS else None
+    t_a, t_b = (lo - a) / d, (hi - a) / d
+    return max(t_in, min(t_a, t_b)), min(t_out, max(t_a, t_b))
 
 
 def theta_star(m: Map, clearance: float = 1.0, *, graph: GridGraph | None = None) -> np.ndarray:

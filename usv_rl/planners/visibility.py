@@ -160,3 +160,9 @@ def shortest_path(m: Map, clearance: float = 1.0) -> np.ndarray:
     while order[-1] != 0:
         order.append(int(pred[order[-1]]))
     return nodes[order[::-1]].copy()
+
+
+def shortest_path_length_m(m: Map, clearance: float) -> float:
+    """The exact shortest obstacle-free path length (metres): the lower bound every planner and
+    learner is judged against."""
+    return path_length(shortest_path(m, clearance)) * m.cell_size_m

@@ -1,0 +1,2 @@
+# Any-angle Theta* on the same grid as A*.
+name: theta_star

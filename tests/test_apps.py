@@ -1,0 +1,87 @@
+"""The four console scripts are Hydra apps: ``--help``, ``--cfg job`` and ``-m`` sweeps work, and
+every user error is one line with exit status 2 (run in this process, as the console scripts
+run them)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import yaml
+from conftest import run_in_process
+
+APPS = ("usv-train", "usv-evaluate", "usv-plan", "usv-table4")
+OWN_KEYS = {  # each app's own top-level options, beside the usv-train config
+    "usv-train": {"seed", "device", "resume"},
+    "usv-evaluate": {"checkpoint", "episodes", "out"},
+    "usv-plan": {"planner", "episodes", "out", "picture"},
+    "usv-table4": {"planner", "methods", "seeds", "smooth", "out_dir", "from_sweep"},
+}
+
+
+def run_app(monkeypatch, tmp_path: Path, app: str, *args: str) -> int:
+    """Run a console script with ``args`` in ``tmp_path``; its exit status (0 if it returned)."""
+    return run_in_process(monkeypatch, tmp_path, app.removeprefix("usv-"), *args)
+
+
+@pytest.mark.parametrize("app", APPS)
+def test_help_names_the_app_and_its_groups(app, monkeypatch, tmp_path, capsys):
+    assert run_app(monkeypatch, tmp_path, app, "--help") == 0
+    shown = capsys.readouterr().out
+    assert shown.startswith(app)
+    for group in ("map", "env", "reward", "algo", "logger", "budget", "experiment"):
+        assert f"\n{group}: " in shown, group
+    assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("app", APPS)
+def test_cfg_job_prints_the_composed_config(app, monkeypatch, tmp_path, capsys):
+    args = ["checkpoint=c.pt"] if app == "usv-evaluate" else []
+    assert run_app(monkeypatch, tmp_path, app, "--cfg", "job", "map=harbor", *args) == 0
+    cfg = yaml.safe_load(capsys.readouterr().out)
+    assert cfg["map"]["name"] == "harbor"
+    assert set(cfg) >= {"map", "env", "reward", "algo", "logger", "budget"} | OWN_KEYS[app]
+    assert not list(tmp_path.iterdir())  # showing the config runs nothing
+
+
+@pytest.mark.parametrize("app", APPS)
+@pytest.mark.parametrize(
+    ("args", "expected"),
+    [
+        (["env.n_rays=many"], "env.n_rays: Value 'many' of type 'str' could not be converted"),
+        (["map=atlantis"], "Could not find 'map/atlantis'"),
+        (["reward.goal=nan"], "reward.goal: nan must be finite"),
+        (["--cfg", "job", "budget.total_frames=abc"], "budget.total_frames: Value 'abc'"),
+    ],
+)
+def test_user_errors_are_one_line_and_exit_2(app, args, expected, monkeypatch, tmp_path, capsys):
+    more = ["checkpoint=c.pt"] if app == "usv-evaluate" else []
+    assert run_app(monkeypatch, tmp_path, app, *args, *more, "logger=none") == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and expected in lines[0], lines
+    assert not [p for p in tmp_path.rglob("*") if p.is_file()]  # nothing written
+
+
+def test_plan_sweeps_two_planners(monkeypatch, tmp_path):
+    sweep = tmp_path / "sweep"
+    args = ["-m", "planner=astar,theta_star", "map=harbor", f"hydra.sweep.dir={sweep}"]
+    assert run_app(monkeypatch, tmp_path, "usv-plan", *args) == 0
+    records = {
+        name: json.loads((tmp_path / "outputs" / "plan" / f"harbor_{name}.json").read_text())
+        for name in ("astar", "theta_star")
+    }
+    assert {r["algorithm"] for r in records.values()} == {"astar", "theta_star"}
+    for record in records.values():  # the exact shortest path bounds every plan from below
+        assert record["planned_length_m"] >= record["shortest_path_length_m"] - 1e-6
+    assert not (tmp_path / "outputs" / "mlflow.db").exists()  # planning logs no runs
+
+
+def test_table4_sweeps_two_rewards(monkeypatch, tmp_path):
+    sweep = tmp_path / "sweep"
+    args = ["-m", "preset=quick", "methods=[astar]", "reward=paper,shaped", "logger=none"]
+    assert run_app(monkeypatch, tmp_path, "usv-table4", *args, f"hydra.sweep.dir={sweep}") == 0
+    tables = [json.loads((sweep / str(job) / "table4.json").read_text()) for job in (0, 1)]
+    rewards = [table["astar"]["avg_reward"]["mean"] for table in tables]
+    assert rewards[0] != rewards[1]  # the same A* path, scored under two rewards
+    assert tables[0]["astar"]["path_length_m"] == tables[1]["astar"]["path_length_m"]

@@ -1,0 +1,137 @@
+"""``usv-table4``: the paper's Table 4 and Figures 4-6, DDPG vs A2C vs A*, from one command.
+
+    usv-table4                                     # 5 seeds per learner + A* on the paper map
+    usv-table4 preset=quick out_dir=DIR            # a few minutes: CI and smoke checks
+    usv-table4 map=random                          # learners trained on random maps
+    usv-table4 methods=[ddpg,astar] seeds=[0,1,2]
+    usv-table4 from_sweep=outputs/multirun/<date>  # aggregate `usv-train -m` job folders
+    usv-table4 from_sweep=usv-rl                   # ... or the runs of an MLflow experiment
+
+Every override but the table's own keys applies to every method. Each run writes
+``table4_run.json`` into ``<out_dir>/<method>/seed<k>/`` and the tables are rewritten after it,
+so a crash or Ctrl-C keeps what was done and a rerun of the same config reuses it.
+"""
+
+from __future__ import annotations
+
+import copy
+import sys
+from pathlib import Path
+from typing import Any
+
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig
+
+from usv_rl.config import compose, hydra_app
+from usv_rl.errors import UsvConfigError
+from usv_rl.jsonfile import write_json
+from usv_rl.map_config import map_from_config
+from usv_rl.report import (
+    LEARNERS,
+    aggregate,
+    table_markdown,
+    table_metrics,
+    write_figures,
+    write_tables,
+)
+from usv_rl.runs import (
+    RUN_FILE,
+    astar_run,
+    dir_runs,
+    fill_paths,
+    learner_run,
+    mlflow_runs,
+    reusable,
+)
+from usv_rl.tracking import make_logger, nested_under
+
+
+@hydra_app("table4")
+def cli(cfg: DictConfig) -> None:
+    """Run every method and seed (or read a sweep), then write the tables and figures."""
+    user = list(HydraConfig.get().overrides.task)
+    for arg in user:
+        key = arg.split("=", 1)[0].lstrip("+~")
+        if key in ("algo", "seed"):
+            raise UsvConfigError(
+                f"{key}: chosen by usv-table4; use methods=[ddpg,a2c,astar] and"
+                " seeds=[0,1,2,3,4] instead"
+            )
+    out_dir = Path(HydraConfig.get().runtime.output_dir)
+    if cfg.from_sweep:
+        runs = sweep_runs(cfg)
+        tags = {"algorithm": "table4", "from_sweep": cfg.from_sweep}
+        with make_logger(cfg.logger, tags=tags) as logger:
+            finish(runs, out_dir, cfg.smooth, logger)
+        return
+    map_from_config(cfg.map)  # unreachable goal, bad file...: fails here, before any training
+    jobs = planned_jobs(cfg, user, out_dir)
+    tags = {"algorithm": "table4", "map": cfg.map.name or str(cfg.map.source)}
+    with make_logger(cfg.logger, tags=tags) as logger:
+        logger.log_hparams({"methods": [str(m) for m in cfg.methods], "seeds": list(cfg.seeds)})
+        runs = []
+        try:
+            with nested_under(logger.run_id):  # the trainings become child runs of this one
+                for method, job, run_dir, overrides in jobs:
+                    runs.append(one_run(method, job, run_dir, overrides))
+                    write_tables(aggregate(runs), out_dir)  # a partial table after every run
+        except KeyboardInterrupt:
+            print(f"interrupted: finished runs and their table are in {out_dir}", file=sys.stderr)
+            raise SystemExit(130) from None
+        finish(runs, out_dir, cfg.smooth, logger)
+
+
+def planned_jobs(cfg: DictConfig, user: list[str], out_dir: Path) -> list[tuple[Any, ...]]:
+    """(method, config, run folder, overrides) of every run, all composed and checked first."""
+    jobs = []
+    for method in cfg.methods:
+        algo = [f"algo={cfg.algo_options.get(method, method)}"] if method in LEARNERS else []
+        method_cfg = compose([*algo, *user, f"out_dir={out_dir}"], "table4")
+        seeds = cfg.seeds if method in LEARNERS else cfg.seeds[:1]
+        for seed in seeds:
+            job = copy.deepcopy(method_cfg)
+            job.seed = int(seed)
+            jobs.append((method, job, out_dir / str(method) / f"seed{seed}", [*algo, *user]))
+    return jobs
+
+
+def one_run(method: str, job: DictConfig, run_dir: Path, overrides: list[str]) -> dict[str, Any]:
+    """A method's seed: reused from an earlier run of the same config, or run now."""
+    run = reusable(run_dir, job)
+    if run is not None:
+        print(f"table4: reusing {run_dir / RUN_FILE}", file=sys.stderr)
+        return run
+    print(f"table4: {method} seed {job.seed} in {run_dir}", file=sys.stderr)
+    if method in LEARNERS:
+        run = learner_run(job, run_dir, [*overrides, f"seed={job.seed}"])
+    else:
+        run = astar_run(job)
+    write_json(run, run_dir / RUN_FILE)
+    return run
+
+
+def sweep_runs(cfg: DictConfig) -> list[dict[str, Any]]:
+    """The runs of a folder (a table's out_dir, a Hydra multirun) or an MLflow experiment."""
+    root = Path(cfg.from_sweep)
+    if root.is_file():
+        raise UsvConfigError(
+            f"from_sweep: {cfg.from_sweep!r} is a file, not a folder or an experiment"
+        )
+    runs = dir_runs(root) if root.is_dir() else mlflow_runs(cfg.from_sweep, cfg.logger)
+    fill_paths(runs)
+    return runs
+
+
+def finish(runs: list[dict[str, Any]], out_dir: Path, smooth: int, logger: Any) -> None:
+    """Aggregate, write tables and figures, log them, print the table."""
+    table = aggregate(runs)
+    files = write_tables(table, out_dir) + write_figures(runs, out_dir, smooth)
+    logger.log_metrics(table_metrics(table))
+    for path in files:
+        logger.log_artifact(path)
+    print(table_markdown(table))
+    print(f"wrote {', '.join(str(path) for path in files)}")
+
+
+if __name__ == "__main__":
+    cli()

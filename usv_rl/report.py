@@ -1,0 +1,395 @@
+"""Table 4 of the paper as a report: per-run records in, tables and Figures 4-6 out.
+
+A *run record* is what one method's seed left (``table4_run.json``; built by
+:mod:`usv_rl.runs`): its eval.json records per evaluation set, its training history, its
+Figure-4 paths, the maps and the exact shortest-path bounds of its sets. :func:`aggregate` turns
+the records into ``table4.json``; :func:`write_tables` and :func:`write_figures` write the rest.
+
+Statistics: mean and Student-t 95% half-width over runs (seeds); ``ci95`` is null for one run,
+which is always the case for A* (deterministic, run once). Greedy path length and turns are means
+over successful episodes only (as in eval.json), so ``n`` counts the runs that reached the goal.
+The paper reports reward and steps of training for the learners; for A*, which has no training,
+its numbers are set beside our greedy reward and steps.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from collections.abc import Mapping, Sequence
+from enum import StrEnum
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy import stats
+
+from usv_rl.errors import UsvConfigError
+from usv_rl.evaluation import EVAL_KEYS, HELD_OUT
+from usv_rl.jsonfile import write_json
+from usv_rl.maps import map_from_dict
+from usv_rl.plots import plot_curves, plot_paths, save_png
+
+
+class Method(StrEnum):
+    """The methods Table 4 compares."""
+
+    ddpg = "ddpg"
+    a2c = "a2c"  # the paper's Actor-Critic
+    astar = "astar"  # planned, then sailed by the LOS follower
+
+
+LEARNERS = (Method.ddpg, Method.a2c)
+METHODS = tuple(Method)
+LABELS = {"ddpg": "DDPG", "a2c": "A2C (Actor-Critic)", "astar": "A*"}
+PAPER_LABELS = {"ddpg": "DDPG, paper", "a2c": "Actor-Critic, paper", "astar": "A-star, paper"}
+TABLE_NAMES = ("table4.md", "table4.csv", "table4.json")
+
+# The numeric metrics of eval.json, and the two training columns of the paper's Table 4.
+STRING_KEYS = ("algorithm", "map")
+TRAIN_KEYS = ("train_avg_reward", "train_avg_steps")
+# Table columns (key, header); every key is a metric of table4.json holding mean / ci95 / n.
+COLUMNS = (
+    ("train_avg_reward", "avg reward (train)"),
+    ("train_avg_steps", "avg steps (train)"),
+    ("success_rate", "success rate"),
+    ("avg_reward", "reward (greedy)"),
+    ("avg_steps", "steps (greedy)"),
+    ("path_length_m", "path length (m)"),
+    ("turns", "turns"),
+    ("collisions", "collisions"),
+)
+# The paper's Table 4 (section 4), under the column each number belongs to here.
+PAPER_TABLE4 = {
+    "ddpg": {
+        "train_avg_reward": 170.65,
+        "train_avg_steps": 366.42,
+        "path_length_m": 2315.76,
+        "turns": 3,
+    },
+    "a2c": {
+        "train_avg_reward": 163.70,
+        "train_avg_steps": 432.78,
+        "path_length_m": 2513.41,
+        "turns": 19,
+    },
+    "astar": {"avg_reward": 105.63, "avg_steps": 537.51, "path_length_m": 2607.93, "turns": 6},
+}
+CI_NOTE = (
+    "mean and Student-t 95% half-width (ci95) over runs; ci95 null for a single run (A* is"
+    " deterministic and runs once); n: runs with a value (path length and turns need a success)"
+)
+
+
+# ----------------------------------------------------------------------------------------------
+# Statistics
+# ----------------------------------------------------------------------------------------------
+
+
+def mean_ci95(values: Sequence[float | None]) -> dict[str, float | int | None]:
+    """Mean, Student-t 95% half-width and count of the non-null values (ci95 None below 2)."""
+    kept = [float(v) for v in values if v is not None and not math.isnan(float(v))]
+    n = len(kept)
+    if n == 0:
+        return {"mean": None, "ci95": None, "n": 0}
+    mean = float(np.mean(kept))
+    if n == 1:
+        return {"mean": mean, "ci95": None, "n": 1}
+    half = float(stats.t.ppf(0.975, n - 1) * np.std(kept, ddof=1) / math.sqrt(n))
+    return {"mean": mean, "ci95": half, "n": n}
+
+
+def training_summary(history: Mapping[str, Sequence[float]]) -> dict[str, float | int | None]:
+    """The paper's training columns: mean reward and mean length of all training episodes."""
+    rewards = list(history.get("episode_reward", []))
+    steps = list(history.get("step_count", []))
+    return {
+        "train_avg_reward": float(sum(rewards) / len(rewards)) if rewards else None,
+        "train_avg_steps": float(sum(steps) / len(steps)) if steps else None,
+        "train_episodes": len(rewards),
+    }
+
+
+# ----------------------------------------------------------------------------------------------
+# Aggregation: per-run records -> table4.json, .md, .csv
+# ----------------------------------------------------------------------------------------------
+
+
+def _method_order(method: str) -> tuple[int, str]:
+    return (METHODS.index(method) if method in METHODS else len(METHODS), method)
+
+
+def group_runs(runs: Sequence[Mapping[str, Any]]) -> dict[str, list[Mapping[str, Any]]]:
+    """Runs grouped by method (DDPG, A2C, A*, then others), each group sorted by seed."""
+    groups: dict[str, list[Mapping[str, Any]]] = {}
+    for run in runs:
+        groups.setdefault(run["method"], []).append(run)
+    return {
+        method: sorted(groups[method], key=lambda r: r["seed"])
+        for method in sorted(groups, key=_method_order)
+    }
+
+
+def _numeric_keys(records: Sequence[Mapping[str, Any]]) -> list[str]:
+    """Numeric record keys: eval.json's first, then any extras (A*: planning time...)."""
+    keys = [key for key in EVAL_KEYS if key not in STRING_KEYS]
+    extras = {
+        key
+        for record in records
+        for key, value in record.items()
+        if key not in EVAL_KEYS and isinstance(value, int | float) and not isinstance(value, bool)
+    }
+    return keys + sorted(extras)
+
+
+def summarize_method(
+    group: Sequence[Mapping[str, Any]], set_name: str, *, training: bool = True
+) -> dict[str, Any]:
+    """One method's entry: every metric of the set's records as mean / ci95 / n over runs, and
+    (``training``) the paper's two training columns."""
+    records = [run["eval"][set_name] for run in group if set_name in run["eval"]]
+    entry: dict[str, Any] = {
+        "algorithm": group[0]["method"],
+        "map": set_name,
+        "seeds": [run["seed"] for run in group if set_name in run["eval"]],
+        "runs": len(records),
+    }
+    for key in _numeric_keys(records):
+        entry[key] = mean_ci95([record.get(key) for record in records])
+    for key in TRAIN_KEYS if training else ():
+        entry[key] = mean_ci95(
+            [run["training"].get(key) for run in group if set_name in run["eval"]]
+        )
+    return entry
+
+
+def _lower_bound(runs: Sequence[Mapping[str, Any]], set_name: str) -> float | None:
+    """The shortest-path lower bound (m) of a set, from the first run that has one."""
+    for run in runs:
+        value = run.get("lower_bound_m", {}).get(set_name)
+        if value is not None:
+            return value
+    return None
+
+
+def train_set_label(runs: Sequence[Mapping[str, Any]]) -> str:
+    """Name of the training-map evaluation set (the one that is not held out)."""
+    names = sorted({run["train_set"] for run in runs})
+    return names[0] if len(names) == 1 else "+".join(names)
+
+
+def aggregate(runs: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """table4.json: one entry per method for the training map(s), the lower bound, the paper's
+    numbers, and the held-out maps under ``generalisation``."""
+    if not runs:
+        raise UsvConfigError("table4: no runs to aggregate")
+    groups = group_runs(runs)
+    ordered = [run for group in groups.values() for run in group]
+    table: dict[str, Any] = {}
+    for method, group in groups.items():
+        table[method] = summarize_method(group, group[0]["train_set"])
+    # exact: visibility-graph shortest path of a point boat at the map's clearance
+    bound = _lower_bound(ordered, ordered[0]["train_set"])
+    table["lower_bound"] = {"map": train_set_label(ordered), "shortest_path_length_m": bound}
+    table["paper"] = {method: dict(values) for method, values in PAPER_TABLE4.items()}
+    held = {method: group for method, group in groups.items() if HELD_OUT in group[0]["eval"]}
+    if held:
+        generalisation: dict[str, Any] = {
+            method: summarize_method(group, HELD_OUT, training=False)
+            for method, group in held.items()
+        }
+        generalisation["lower_bound"] = {
+            "map": HELD_OUT,
+            "shortest_path_length_m": _lower_bound(ordered, HELD_OUT),
+        }
+        table["generalisation"] = generalisation
+    table["notes"] = {"statistics": CI_NOTE, "methods": list(groups)}
+    return table
+
+
+def _cell(metric: Mapping[str, Any] | float | int | None) -> str:
+    """``mean ± ci95`` with two decimals; ``n/a`` when there is no value."""
+    if metric is None:
+        return ""
+    if isinstance(metric, int):
+        return str(metric)
+    if not isinstance(metric, Mapping):
+        return f"{float(metric):.2f}"
+    if metric["mean"] is None:
+        return "n/a"
+    if metric["ci95"] is None:
+        return f"{metric['mean']:.2f}"
+    return f"{metric['mean']:.2f} ± {metric['ci95']:.2f}"
+
+
+def _section_rows(
+    section: Mapping[str, Any], with_paper: Mapping[str, Any] | None
+) -> list[tuple[str, str, str, Mapping[str, Any]]]:
+    """(source, method, runs, metrics) rows: ours, the paper's beside each, the lower bound."""
+    rows = []
+    for method, entry in section.items():
+        if not isinstance(entry, Mapping) or "algorithm" not in entry:
+            continue
+        rows.append(("ours", method, str(entry["runs"]), entry))
+        if with_paper is not None and method in with_paper:
+            rows.append(("paper", method, "", with_paper[method]))
+    bound = section["lower_bound"]["shortest_path_length_m"]
+    rows.append(("lower_bound", "shortest", "", {"path_length_m": bound}))
+    return rows
+
+
+def _label(source: str, method: str) -> str:
+    if source == "paper":
+        return PAPER_LABELS.get(method, f"{method}, paper")
+    if source == "lower_bound":
+        return "shortest path (lower bound)"
+    return LABELS.get(method, method)
+
+
+def table_markdown(table: Mapping[str, Any]) -> str:
+    """table4.md: the main table beside the paper's numbers, and the held-out section."""
+
+    def render(section: Mapping[str, Any], paper: Mapping[str, Any] | None) -> list[str]:
+        columns = [c for c in COLUMNS if paper is not None or c[0] not in TRAIN_KEYS]
+        lines = [
+            "| method | runs | " + " | ".join(title for _, title in columns) + " |",
+            "|" + "---|" * (len(columns) + 2),
+        ]
+        for source, method, runs, metrics in _section_rows(section, paper):
+            cells = [_cell(metrics.get(key)) for key, _ in columns]
+            lines.append(f"| {_label(source, method)} | {runs} | " + " | ".join(cells) + " |")
+        return lines
+
+    lines = [
+        "# Table 4: running results of each algorithm",
+        "",
+        f"Training map: {table['lower_bound']['map']}. Greedy columns: the final evaluation"
+        " (eval.json); training columns: all training episodes. The paper's rows are for the"
+        " paper's map.",
+        f"Statistics: {table['notes']['statistics']}.",
+        "",
+        *render(table, table["paper"]),
+    ]
+    if "generalisation" in table:
+        lines += [
+            "",
+            "## Generalisation: held-out random maps, never seen in training",
+            "",
+            *render(table["generalisation"], None),
+        ]
+    return "\n".join(lines) + "\n"
+
+
+def table_rows(table: Mapping[str, Any]) -> list[dict[str, Any]]:
+    """table4.csv rows: section, source, method, runs, then ``<metric>_mean`` / ``_ci95``."""
+    sections = [("train_map", table, table["paper"])]
+    if "generalisation" in table:
+        sections.append((HELD_OUT, table["generalisation"], None))
+    rows = []
+    for name, section, paper in sections:
+        for source, method, runs, metrics in _section_rows(section, paper):
+            row: dict[str, Any] = {"section": name, "source": source, "method": method}
+            row["runs"] = runs
+            for key, _ in COLUMNS:
+                value = metrics.get(key)
+                if isinstance(value, Mapping):
+                    row[f"{key}_mean"], row[f"{key}_ci95"] = value["mean"], value["ci95"]
+                else:
+                    row[f"{key}_mean"], row[f"{key}_ci95"] = value, None
+            rows.append(row)
+    return rows
+
+
+def write_tables(table: Mapping[str, Any], out_dir: str | Path) -> list[Path]:
+    """Write table4.md, table4.csv and table4.json into ``out_dir``."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    md_path, csv_path, json_path = (out_dir / name for name in TABLE_NAMES)
+    md_path.write_text(table_markdown(table))
+    rows = table_rows(table)
+    with csv_path.open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: "" if v is None else v for k, v in row.items()})
+    write_json(dict(table), json_path)
+    return [md_path, csv_path, json_path]
+
+
+# ----------------------------------------------------------------------------------------------
+# Figures 4-6
+# ----------------------------------------------------------------------------------------------
+
+
+def _figure_run(group: Sequence[dict[str, Any]], set_name: str) -> dict[str, Any] | None:
+    """The run whose greedy path Figure 4 shows: the lowest seed that reached the goal."""
+    having = [run for run in group if set_name in run["eval"]]
+    for run in having:
+        if (run["eval"][set_name].get("success_rate") or 0) > 0:
+            return run
+    return having[0] if having else None
+
+
+def write_figures(runs: Sequence[dict[str, Any]], out_dir: str | Path, smooth: int) -> list[Path]:
+    """Figure 4 (paths on the training map, and on the first held-out map), 5 (reward per
+    training episode) and 6 (cumulative env steps), as PNGs in ``out_dir``. Figure 4 shows the
+    paths the runs carry (``run["paths"]``)."""
+    out_dir = Path(out_dir)
+    groups = group_runs(runs)
+    written = []
+    first = next(iter(groups.values()))[0]
+    figure_sets = {first["train_set"]: "figure4_paths.png"}
+    if HELD_OUT in first["eval"]:
+        figure_sets[HELD_OUT] = "figure4_paths_held_out.png"
+    for set_name, file_name in figure_sets.items():
+        paths, the_map = {}, None
+        for method, group in groups.items():
+            run = _figure_run(group, set_name)
+            if run is None or set_name not in run["maps"]:
+                continue
+            path = run["paths"].get(set_name)
+            the_map = the_map or run["maps"][set_name]
+            if path is not None and run["maps"][set_name] == the_map:
+                paths[method] = np.asarray(path)
+        if the_map is not None:
+            m = map_from_dict(the_map, where=f"{set_name} map")
+            fig = plot_paths(m, paths, title=f"Figure 4: paths on {m.name or set_name}")
+            written.append(save_png(fig, out_dir / file_name))
+    histories = {
+        method: [run["history"] for run in group]
+        for method, group in groups.items()
+        if any(run["history"]["episode_reward"] for run in group)
+    }
+    if not histories:
+        return written
+    fig5 = plot_curves(
+        {method: [h["episode_reward"] for h in hs] for method, hs in histories.items()},
+        xlabel="training episode",
+        ylabel="episode reward",
+        title="Figure 5: reward per training episode (mean over seeds, band: min-max)",
+        smooth=smooth,
+    )
+    written.append(save_png(fig5, out_dir / "figure5_rewards.png"))
+    fig6 = plot_curves(
+        {method: [np.cumsum(h["step_count"]) for h in hs] for method, hs in histories.items()},
+        xlabel="training episode",
+        ylabel="cumulative env steps",
+        title="Figure 6: cumulative env steps over training episodes",
+    )
+    written.append(save_png(fig6, out_dir / "figure6_cumulative_steps.png"))
+    return written
+
+
+# ----------------------------------------------------------------------------------------------
+
+
+def table_metrics(table: Mapping[str, Any]) -> dict[str, float]:
+    """Each method's means as flat metrics: ``table4/<method>/<key>`` and ``held_out/...``."""
+    metrics = {}
+    for section, prefix in ((table, "table4"), (table.get("generalisation", {}), HELD_OUT)):
+        for method, entry in section.items():
+            if isinstance(entry, Mapping) and "algorithm" in entry:
+                for key, value in entry.items():
+                    if isinstance(value, Mapping) and value.get("mean") is not None:
+                        metrics[f"{prefix}/{method}/{key}"] = value["mean"]
+    return metrics

@@ -1,0 +1,250 @@
+"""Run records for Table 4: run a method's seed, or read what one left behind.
+
+A learner's seed is trained by :func:`usv_rl.training.train`; A* is planned and sailed by
+:func:`usv_rl.planners.sailing.plan_and_sail` in the same env. Either way the result becomes a
+run record (``table4_run.json``, see :mod:`usv_rl.report`). Finished runs are also read back
+from folders (a table's own ``out_dir``, ``usv-train -m`` job folders) and MLflow experiments.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from omegaconf import OmegaConf
+
+from usv_rl.algos import make_agent
+from usv_rl.checkpoint import CHECKPOINT_NAME, load_checkpoint
+from usv_rl.env import make_env
+from usv_rl.errors import UsvConfigError
+from usv_rl.evaluation import HELD_OUT, evaluation_sets, run_episodes
+from usv_rl.jsonfile import plain
+from usv_rl.maps import map_from_dict
+from usv_rl.planners.sailing import plan_and_sail
+from usv_rl.planners.visibility import shortest_path_length_m
+from usv_rl.report import LEARNERS, Method, training_summary
+from usv_rl.tracking import finished_runs
+from usv_rl.training import train
+
+RUN_FILE = "table4_run.json"
+HISTORY_KEYS = ("episode_reward", "step_count")  # what Figures 5 and 6 plot
+# Top-level keys of a usv-table4 config that say which runs to make, not what a run does.
+BOOKKEEPING_KEYS = ("methods", "seeds", "smooth", "algo_options", "out_dir", "from_sweep")
+
+_SET_INFO: dict[str, tuple[dict[str, Any], dict[str, float | None]]] = {}
+
+
+def container(cfg: Any) -> Any:
+    """A config as plain JSON-ready builtins, interpolations resolved."""
+    return plain(OmegaConf.to_container(cfg, resolve=True, enum_to_str=True))
+
+
+def set_info(cfg: Any) -> tuple[dict[str, Any], dict[str, float | None]]:
+    """Per evaluation set of ``cfg``: its first map (a dict), and the shortest-path lower bound
+    (m): the exact shortest length averaged over the set's episodes (cached per map config)."""
+    key = json.dumps([container(cfg.map), container(cfg.budget)], sort_keys=True)
+    if key in _SET_INFO:
+        return _SET_INFO[key]
+    clearance = float(cfg.map.clearance_cells)
+    first_maps, bounds = {}, {}
+    for name, (maps, _) in evaluation_sets(cfg).items():
+        first_maps[name] = maps[0].to_dict()
+        lengths: dict[int, float] = {}  # the training set repeats its pool's maps
+        try:
+            for m in maps:
+                if id(m) not in lengths:
+                    lengths[id(m)] = shortest_path_length_m(m, clearance)
+        except UsvConfigError:
+            bounds[name] = None
+            continue
+        bounds[name] = float(sum(lengths[id(m)] for m in maps) / len(maps))
+    _SET_INFO[key] = (first_maps, bounds)
+    return first_maps, bounds
+
+
+def figure_cfg(cfg: Any) -> Any:
+    """``cfg`` without start jitter, on a fixed map: the Figure-4 rollouts."""
+    still = {"start_jitter_cells": 0.0, "start_heading_jitter_deg": 0.0}
+    return OmegaConf.merge(cfg, {"env": still, "map": {"resample": "fixed"}})
+
+
+def greedy_paths(cfg: Any, agent_state: Mapping[str, Any]) -> dict[str, list[list[float]]]:
+    """The trained agent's greedy path (cells) on the first map of every evaluation set."""
+    first_maps = {name: map_from_dict(data) for name, data in set_info(cfg)[0].items()}
+    some_map = list(first_maps.values())[:1]  # the agent's env needs no whole random pool
+    agent = make_agent(cfg.algo, make_env(cfg, cfg.algo.num_envs, seed=cfg.seed, maps=some_map))
+    agent.load_state_dict(agent_state)
+    still = figure_cfg(cfg)
+    paths = {}
+    for name, m in first_maps.items():
+        env = make_env(still, batch_size=1, maps=[m], seed=cfg.seed)
+        paths[name] = run_episodes(env, agent.greedy_policy)["trajectories"][0].tolist()
+    return paths
+
+
+def fill_paths(runs: Sequence[dict[str, Any]]) -> None:
+    """Roll out the Figure-4 paths a run read from a sweep lacks, from its checkpoint."""
+    for run in runs:
+        checkpoint, config = run.get("checkpoint"), run.get("config")
+        if set(run["maps"]) <= set(run["paths"]) or not checkpoint or config is None:
+            continue
+        if Path(checkpoint).is_file():
+            agent_state = load_checkpoint(checkpoint)["agent"]
+            run["paths"].update(greedy_paths(OmegaConf.create(config), agent_state))
+
+
+def make_run(
+    method: str,
+    seed: int,
+    records: Mapping[str, Mapping[str, Any]],
+    *,
+    cfg: Any = None,
+    history: Mapping[str, Sequence[float]] | None = None,
+    paths: Mapping[str, Any] | None = None,
+    **extra: Any,
+) -> dict[str, Any]:
+    """The per-run record (``table4_run.json``) the table and the figures are built from.
+
+    ``records`` are eval.json's (set name -> record); ``cfg`` (the run's config, when known)
+    gives the maps of Figure 4 and the shortest-path lower bounds.
+    """
+    history = {key: list((history or {}).get(key, [])) for key in HISTORY_KEYS}
+    maps, bounds = set_info(cfg) if cfg is not None else ({}, {})
+    run = {
+        "method": method,
+        "seed": int(seed),
+        "train_set": next((name for name in records if name != HELD_OUT), next(iter(records))),
+        "eval": {name: {**record, "map": name} for name, record in records.items()},
+        "training": training_summary(history) if method in LEARNERS else {},
+        "history": history,
+        "paths": dict(paths or {}),
+        "maps": maps,
+        "lower_bound_m": bounds,
+        "config": container(cfg) if cfg is not None else None,
+        **extra,
+    }
+    return plain(run)
+
+
+def learner_run(cfg: Any, run_dir: Path, overrides: Sequence[str]) -> dict[str, Any]:
+    """Train one learner seed in ``run_dir`` and build its run record."""
+    result = train(cfg, run_dir, overrides)
+    state = load_checkpoint(result.run_dir / CHECKPOINT_NAME)
+    return make_run(
+        cfg.algo.name,
+        cfg.seed,
+        result.eval,
+        cfg=cfg,
+        history=result.history,
+        paths=greedy_paths(cfg, state["agent"]),
+        run_id=result.run_id,
+    )
+
+
+def astar_run(cfg: Any) -> dict[str, Any]:
+    """Plan A* on every evaluation set's maps and sail it with the LOS follower."""
+    astar = OmegaConf.merge(cfg, {"planner": {"name": "astar"}})
+    still = figure_cfg(astar)
+    first_maps = set_info(cfg)[0]
+    records, paths = {}, {}
+    for name, (maps, set_cfg) in evaluation_sets(astar).items():
+        record, _, _ = plan_and_sail(set_cfg, maps=maps)
+        records[name] = {**record, "algorithm": Method.astar}
+        _, per_boat, _ = plan_and_sail(still, maps=[map_from_dict(first_maps[name])])
+        paths[name] = per_boat["trajectories"][0]
+    return make_run(Method.astar, cfg.seed, records, cfg=cfg, paths=paths)
+
+
+def identity(config: Any) -> Any:
+    """What decides a run's result: its config less the table's bookkeeping (seeds list...)."""
+    if not isinstance(config, Mapping):
+        return config
+    return {key: value for key, value in config.items() if key not in BOOKKEEPING_KEYS}
+
+
+def reusable(run_dir: Path, cfg: Any) -> dict[str, Any] | None:
+    """A finished run of this very config in ``run_dir``, if there is one."""
+    path = run_dir / RUN_FILE
+    if not path.is_file():
+        return None
+    try:
+        run = json.loads(path.read_text())
+    except json.JSONDecodeError:
+        return None
+    return run if identity(run.get("config")) == identity(container(cfg)) else None
+
+
+def job_folder_run(job: Path) -> dict[str, Any]:
+    """A run record from a ``usv-train`` job folder (config.yaml, eval.json, checkpoint.pt)."""
+    cfg = OmegaConf.load(job / "config.yaml")
+    records = json.loads((job / "eval.json").read_text())
+    checkpoint = job / CHECKPOINT_NAME
+    state = load_checkpoint(checkpoint) if checkpoint.is_file() else {}
+    return make_run(
+        cfg.algo.name,
+        cfg.seed,
+        records,
+        cfg=cfg,
+        history=state.get("history"),
+        checkpoint=str(checkpoint) if state else None,
+    )
+
+
+def dir_runs(root: Path) -> list[dict[str, Any]]:
+    """Every run under ``root``: ``table4_run.json`` files, and job folders without one."""
+    run_files = sorted(root.rglob(RUN_FILE))
+    runs = [json.loads(path.read_text()) for path in run_files]
+    covered = {path.parent for path in run_files}
+    for eval_path in sorted(root.rglob("eval.json")):
+        job = eval_path.parent
+        if job not in covered and (job / "config.yaml").is_file():
+            runs.append(job_folder_run(job))
+    if not runs:
+        raise UsvConfigError(
+            f"from_sweep: no runs in {str(root)!r} (looked for {RUN_FILE}, and eval.json beside"
+            " config.yaml)"
+        )
+    return runs
+
+
+def eval_records(metrics: Mapping[str, float], algorithm: str) -> dict[str, dict[str, Any]]:
+    """eval.json records from MLflow metrics ``eval/<set>/<key>``."""
+    records: dict[str, dict[str, Any]] = {}
+    for key, value in metrics.items():
+        parts = key.split("/")
+        if len(parts) >= 3 and parts[0] == "eval":
+            set_name = "/".join(parts[1:-1])
+            records.setdefault(set_name, {"algorithm": algorithm, "map": set_name})
+            records[set_name][parts[-1]] = value
+    return records
+
+
+def mlflow_runs(name: str, cfg_logger: Any) -> list[dict[str, Any]]:
+    """Run records of the finished training runs of MLflow experiment ``name`` that have
+    ``eval/<set>/<key>`` metrics; history and config from their checkpoints."""
+    runs = []
+    for found in finished_runs(name, cfg_logger):
+        algorithm = found["tags"]["algorithm"]
+        records = eval_records(found["metrics"], algorithm)
+        if not records:
+            continue
+        state = found["checkpoint"]
+        config = state.get("config")
+        runs.append(
+            make_run(
+                algorithm,
+                int(found["tags"].get("seed", 0)),
+                records,
+                cfg=OmegaConf.create(config) if config else None,
+                history=state.get("history"),
+                checkpoint=state.get("path"),
+                run_id=found["run_id"],
+            )
+        )
+    if not runs:
+        raise UsvConfigError(
+            f"from_sweep: MLflow experiment {name!r} has no finished runs with eval metrics"
+        )
+    return runs

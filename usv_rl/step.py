@@ -1,0 +1,119 @@
+"""One env step of N boats as pure functions of tensors: move, collide, reach, reward, sense.
+
+The TorchRL env (:mod:`usv_rl.env`) keeps the state and calls these; they know nothing of specs
+or TensorDicts, so they can be tested, and ``torch.compile``d (``env.compiled_step``), alone.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+
+import torch
+
+from usv_rl.dynamics import KinematicParams, kinematic_step, wrap_angle
+from usv_rl.geometry import (
+    ranges_from_lines,
+    ranges_from_lines_compiled,
+    ray_lines,
+    segment_hits_sides,
+    segment_point_distance,
+)
+from usv_rl.rewards import RewardConfig, reward_terms
+
+
+def make_step_functions(
+    *,
+    reward_cfg: RewardConfig,
+    kinematic_params: KinematicParams,
+    block_on_collision: bool,
+    turn_threshold_deg: float,
+    goal_radius_cells: float,
+    n_rays: int,
+    max_range_cells: float,
+    size_cells: Sequence[int],
+    cell_size_m: float,
+) -> tuple[Callable, Callable, Callable]:
+    """The pure-tensor parts of a step, as closures over the settings.
+
+    ``block_on_collision``: a colliding move is undone (the paper); else the episode ends.
+
+    ``outcome`` takes a move already made (the 3-DOF model) and finds collision, goal, reward
+    terms, turns, the updated episode counters and the new heading's ray lines;
+    ``kinematic_outcome`` makes the paper's kinematic move first, then does the same; ``sense``
+    casts the rays from the final positions (the eager blocked kernel, or compiled with a
+    fallback to it). Positions come as separate x and y rows [N] (contiguous), rectangles as
+    :func:`usv_rl.geometry.rects_by_side` sides, so that they compile (``env.compiled_step``)
+    to loops that vectorise over boats. Moving and sensing are two graphs on purpose: the ray
+    kernel must read the lines and positions as finished buffers; fused into one graph,
+    inductor would recompute them inside its loop over rectangles.
+    """
+    turn_threshold_rad = math.radians(turn_threshold_deg)
+    width, height = float(size_cells[0]), float(size_cells[1])
+    max_range = float(max_range_cells)
+    step_cells = float(kinematic_params.step_cells)
+
+    def outcome(x0, y0, x1, y1, new_heading, heading_change, travelled_m, goal, sides, padding,
+                last_turn_direction, path_length_m, turns, collisions, success):  # fmt: skip
+        outside = (x1 < 0) | (y1 < 0) | (x1 > width) | (y1 > height)
+        collided = outside | segment_hits_sides(x0, y0, x1, y1, sides, padding)
+        if block_on_collision:  # the move is undone; the heading change stays
+            x1, y1 = torch.where(collided, x0, x1), torch.where(collided, y0, y1)
+            travelled_m = torch.where(collided, torch.zeros_like(travelled_m), travelled_m)
+        position, new_position = torch.stack((x0, y0), -1), torch.stack((x1, y1), -1)
+        reached = (
+            segment_point_distance(position, new_position, goal) <= goal_radius_cells
+        ) & ~collided
+        # Turns: consecutive turning steps in one direction count as one turn.
+        turning = heading_change.abs() >= turn_threshold_rad
+        direction = torch.where(turning, torch.sign(heading_change), torch.zeros_like(x1))
+        new_turn = turning & (direction != last_turn_direction)
+        to_goal = goal - new_position
+        yaw_to_goal = wrap_angle(torch.atan2(to_goal[:, 1], to_goal[:, 0]) - new_heading)
+        terms = reward_terms(
+            reward_cfg,
+            reached=reached,
+            collided=collided,
+            distance_before=(goal - position).norm(dim=-1),
+            distance_after=to_goal.norm(dim=-1),
+            yaw_to_goal=yaw_to_goal,
+            heading_change=heading_change,
+            turning=turning,
+            new_turn=new_turn,
+            step_cells=step_cells,
+        )
+        terminated = reached if block_on_collision else reached | collided
+        return {
+            "x": x1,
+            "y": y1,
+            "heading": new_heading,
+            "collided": collided,
+            "terminated": terminated,
+            "terms": terms,
+            "reward": torch.stack(list(terms.values()), dim=0).sum(0),
+            "turn_direction": direction,
+            "path_length_m": path_length_m + travelled_m,
+            "turns": turns + new_turn.long(),
+            "collisions": collisions + collided.long(),
+            "success": success | reached,
+            "lines": ray_lines(new_heading, n_rays),
+        }
+
+    def kinematic_outcome(x0, y0, heading, steer, speed, *rest):
+        position = torch.stack((x0, y0), -1)
+        new_position, new_heading, heading_change = kinematic_step(
+            position, heading, steer, speed, kinematic_params
+        )
+        travelled_m = (new_position - position).norm(dim=-1) * cell_size_m
+        x1, y1 = new_position[:, 0], new_position[:, 1]
+        return outcome(x0, y0, x1, y1, new_heading, heading_change, travelled_m, *rest)
+
+    def sense(x, y, lines, sides, compiled: bool = False):
+        args = (x, y, *lines, sides, width, height, n_rays % 2 == 0, max_range)
+        if compiled:
+            ranges = ranges_from_lines_compiled(*args)
+            if ranges is not None:  # None: compiling failed, use the eager kernel
+                return ranges
+        return ranges_from_lines(*args, blocked=True)
+
+    return outcome, kinematic_outcome, sense

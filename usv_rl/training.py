@@ -1,0 +1,321 @@
+"""The one training loop every learner shares: set up, collect and learn, finish.
+
+Each iteration collects ``frames_per_batch`` frames from N boats, lets the agent learn from them
+and logs the episodes that finished; every ``budget.eval_every`` iterations a greedy check on the
+training map may stop training (``budget.stop_when_solved``). Checkpoints are written every
+``budget.checkpoint_every`` iterations, at the end, and on Ctrl-C / SIGTERM (the MLflow run is
+then marked KILLED). The run ends with the final greedy evaluation (``eval.json``) and pictures.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import time
+from collections import deque
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from omegaconf import OmegaConf
+from tensordict import TensorDictBase
+from torchrl.collectors import Collector
+from tqdm.auto import tqdm
+
+from usv_rl.algos import Agent, make_agent
+from usv_rl.algos.common import whole_batches
+from usv_rl.checkpoint import CHECKPOINT_NAME, load_checkpoint, save_checkpoint
+from usv_rl.env import make_env
+from usv_rl.evaluation import (
+    evaluate_agent_sets,
+    greedy_check,
+    is_solved,
+    training_map_bound_m,
+)
+from usv_rl.jsonfile import write_json
+from usv_rl.plots import plot_curves, save_png
+from usv_rl.rewards import REWARD_TERMS
+from usv_rl.tracking import (
+    CHECKPOINT_TAG,
+    TrackingLogger,
+    find_checkpoint,
+    make_logger,
+    ui_command,
+)
+
+EPISODE_KEYS = ("episode_reward", "step_count", "path_length_m", "turns", "collisions", "success")
+HISTORY_KEYS = ("episode_reward", "step_count", "success")  # per training episode, checkpointed
+RECENT_EPISODES = 100  # the window of train/success_rate_100 and train/return_100
+
+
+@dataclass
+class TrainResult:
+    """What a finished training leaves: eval.json's records, the per-episode history, where."""
+
+    eval: dict[str, dict[str, Any]]
+    history: dict[str, list[float]]
+    run_dir: Path
+    run_id: str | None
+    counters: dict[str, Any]
+
+
+@dataclass
+class Run:
+    """One training run in progress."""
+
+    cfg: Any
+    run_dir: Path
+    overrides: list[str]
+    agent: Agent
+    collector: Collector
+    logger: TrackingLogger
+    bar: tqdm
+    counters: dict[str, Any]
+    history: dict[str, list[float]]
+    bound_m: float | None  # the training map's exact shortest path (the path target)
+    started_s: float = field(default_factory=time.perf_counter)
+    recent_success: deque = field(default_factory=lambda: deque(maxlen=RECENT_EPISODES))
+    recent_return: deque = field(default_factory=lambda: deque(maxlen=RECENT_EPISODES))
+
+    @property
+    def checkpoint_path(self) -> Path:
+        return self.run_dir / CHECKPOINT_NAME
+
+    def save(self) -> Path:
+        """Write the checkpoint: agent, counters, history, run id, config and overrides."""
+        return save_checkpoint(
+            self.checkpoint_path,
+            agent=self.agent.state_dict(),
+            counters=self.counters,
+            history=self.history,
+            run_id=self.logger.run_id,
+            config=OmegaConf.to_container(self.cfg, resolve=True, enum_to_str=True),
+            overrides=self.overrides,
+        )
+
+
+def train(cfg: Any, run_dir: str | Path, overrides: Sequence[str] = ()) -> TrainResult:
+    """Train ``cfg.algo`` on ``cfg.map``, writing into ``run_dir``; ``overrides`` are the Hydra
+    overrides ``cfg`` was composed with (kept in the checkpoint for ``usv-evaluate``)."""
+    run = set_up(cfg, Path(run_dir), list(overrides))
+    budget, counters = cfg.budget, run.counters
+    previous = signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
+    status = "FINISHED"
+    try:
+        tick = time.perf_counter()
+        for batch in run.collector:
+            counters["iteration"] += 1
+            counters["frames"] += batch.numel()
+            losses = run.agent.learn(batch, counters["frames"])
+            finished = record_episodes(run, batch)
+            elapsed, tick = time.perf_counter() - tick, time.perf_counter()
+            log_iteration(run, batch, losses, finished, elapsed)
+            check_due = budget.eval_every and counters["iteration"] % budget.eval_every == 0
+            if check_due and check_greedy(run) and budget.stop_when_solved:
+                break
+            if counters["iteration"] % budget.checkpoint_every == 0:
+                run.save()
+            if budget.max_episodes and counters["episodes"] >= budget.max_episodes:
+                break
+        run.collector.shutdown()
+        run.save()
+        return finish(run)
+    except KeyboardInterrupt:
+        status = "KILLED"
+        path = run.save()
+        run.logger.log_artifact(path)
+        run.bar.close()
+        print(f"interrupted: checkpoint saved to {path}; resume={path}", file=sys.stderr)
+        raise SystemExit(130) from None
+    except Exception:
+        status = "FAILED"
+        run.save()
+        raise
+    finally:
+        run.bar.close()
+        signal.signal(signal.SIGTERM, previous)
+        run.logger.end(status)
+
+
+def set_up(cfg: Any, run_dir: Path, overrides: list[str]) -> Run:
+    """Seeds, env, agent (restored when ``cfg.resume``), MLflow run, config.yaml, collector."""
+    budget = cfg.budget
+    if budget.threads:
+        torch.set_num_threads(budget.threads)
+    torch.manual_seed(cfg.seed)
+    np.random.seed(cfg.seed)
+    run_dir = run_dir.resolve()
+    run_dir.mkdir(parents=True, exist_ok=True)
+    overrides = [arg for arg in overrides if not arg.startswith("resume=")]
+    state = load_checkpoint(find_checkpoint(cfg.resume, cfg.logger)) if cfg.resume else None
+
+    env = make_env(cfg, batch_size=cfg.algo.num_envs, seed=cfg.seed)
+    agent = make_agent(cfg.algo, env)
+    counters: dict[str, Any] = {"iteration": 0, "frames": 0, "episodes": 0}
+    history: dict[str, list[float]] = {key: [] for key in HISTORY_KEYS}
+    if state is not None:
+        agent.load_state_dict(state["agent"])
+        counters.update(state["counters"])
+        history = state["history"]
+        torch.set_rng_state(state["torch_rng"])
+
+    tags = {
+        "algorithm": cfg.algo.name,
+        "map": cfg.map.name or str(cfg.map.source),
+        "seed": str(cfg.seed),
+        "reward": cfg.reward.name,
+        "dynamics": str(cfg.env.dynamics),
+    }
+    logger = make_logger(cfg.logger, run_id=state["run_id"] if state else None, tags=tags)
+    if state is None:
+        logger.log_hparams(OmegaConf.to_container(cfg, resolve=True, enum_to_str=True))
+    else:  # MLflow params are immutable: the run keeps its first config, the resume is a tag
+        logger.set_tags({"usv_rl.resumed_with": " ".join(overrides) or "(no overrides)"})
+    config_path = run_dir / "config.yaml"
+    config_path.write_text(OmegaConf.to_yaml(cfg, resolve=True))
+    logger.log_artifact(config_path)
+
+    total_frames = whole_batches(budget.total_frames, cfg.algo.frames_per_batch)
+    collector = agent.make_collector(
+        env, total_frames=max(total_frames - counters["frames"], 0), warmup=state is None
+    )
+    logger.set_tags({CHECKPOINT_TAG: str(run_dir / CHECKPOINT_NAME)})  # resume=<run id>
+    bar = tqdm(total=total_frames, initial=counters["frames"], unit="frame", smoothing=0.1)
+    bound_m = training_map_bound_m(cfg) if budget.eval_every else None
+    return Run(cfg, run_dir, overrides, agent, collector, logger, bar, counters, history, bound_m)
+
+
+def episode_metrics(batch: TensorDictBase) -> dict[str, list[float]]:
+    """Values at the last step of every episode that finished in this batch."""
+    done = batch["next", "done"].squeeze(-1)
+    if not bool(done.any()):
+        return {key: [] for key in EPISODE_KEYS}
+    return {key: batch["next", key][done].reshape(-1).float().tolist() for key in EPISODE_KEYS}
+
+
+def record_episodes(run: Run, batch: TensorDictBase) -> dict[str, list[float]]:
+    """Count and keep the episodes that finished in the batch; returns their metrics."""
+    finished = episode_metrics(batch)
+    run.counters["episodes"] += len(finished["episode_reward"])
+    for key in run.history:
+        run.history[key].extend(finished[key])
+    run.recent_success.extend(finished["success"])
+    run.recent_return.extend(finished["episode_reward"])
+    return finished
+
+
+def log_iteration(
+    run: Run,
+    batch: TensorDictBase,
+    losses: dict[str, float],
+    finished: dict[str, list[float]],
+    elapsed_s: float,
+) -> None:
+    """Metrics of one iteration to MLflow (every ``logger.log_every``) and the progress bar."""
+    frames = run.counters["frames"]
+    terms = batch["next", "reward_terms"]
+    metrics = {
+        **losses,
+        **{f"reward_term/{term}": float(terms[term].float().mean()) for term in REWARD_TERMS},
+        "frames": frames,
+        "fps": batch.numel() / max(elapsed_s, 1e-9),
+        "episodes": run.counters["episodes"],
+    }
+    for key, values in finished.items():
+        if values:
+            metrics[f"train/{key}"] = float(np.mean(values))
+    if run.recent_success:
+        metrics["train/success_rate_100"] = float(np.mean(run.recent_success))
+        metrics["train/return_100"] = float(np.mean(run.recent_return))
+    if run.logger.should_log(run.counters["iteration"]):
+        run.logger.log_metrics(metrics, step=frames)
+    run.bar.update(batch.numel())
+    run.bar.set_postfix(
+        episodes=run.counters["episodes"],
+        success=f"{np.mean(run.recent_success) if run.recent_success else 0:.2f}",
+        ret=f"{np.mean(run.recent_return) if run.recent_return else 0:.1f}",
+    )
+
+
+def check_greedy(run: Run) -> bool:
+    """A greedy check on the training map: logged, printed; True when it meets the target for
+    the first time."""
+    frames = run.counters["frames"]
+    record = greedy_check(run.cfg, run.agent.greedy_policy, run.cfg.algo.name)
+    run.bar.write(greedy_line(record, frames))
+    numbers = {f"greedy/{k}": v for k, v in record.items() if isinstance(v, int | float)}
+    run.logger.log_metrics(numbers, step=frames)
+    if "solved_at_frames" in run.counters or not is_solved(record, run.cfg.budget, run.bound_m):
+        return False
+    run.counters["solved_at_frames"] = frames
+    run.counters["solved_at_s"] = round(time.perf_counter() - run.started_s, 1)
+    run.logger.log_metrics({"solved_at_frames": frames}, step=frames)
+    return True
+
+
+def greedy_line(record: dict[str, Any], frames: int) -> str:
+    """One line for a greedy check: success rate, mean path length and turns."""
+    return f"greedy check at {frames} frames: {record_line(record)}"
+
+
+def record_line(record: dict[str, Any]) -> str:
+    """Success rate, mean path length and turns of an eval.json record."""
+    path, turns = record["path_length_m"], record["turns"]
+    path_text = "-" if path is None else f"{path:.0f} m"
+    turns_text = "-" if turns is None else f"{turns:.1f}"
+    return f"success {record['success_rate']:.2f}, path {path_text}, turns {turns_text}"
+
+
+def finish(run: Run) -> TrainResult:
+    """The final greedy evaluation (eval.json), learning curves, artifacts and eval metrics."""
+    cfg, run_dir, history = run.cfg, run.run_dir, run.history
+    records = evaluate_agent_sets(cfg, run.agent, run_dir)
+    eval_path = write_json(records, run_dir / "eval.json")
+    name = cfg.algo.name
+    rewards = plot_curves(
+        {name: [history["episode_reward"]]},
+        xlabel="training episode",
+        ylabel="episode reward",
+        title="Reward per training episode",
+        smooth=25,
+    )
+    steps = plot_curves(
+        {name: [np.cumsum(history["step_count"])]},
+        xlabel="training episode",
+        ylabel="cumulative env steps",
+        title="Cumulative steps over training episodes",
+    )
+    pictures = [
+        save_png(rewards, run_dir / "reward_curve.png"),
+        save_png(steps, run_dir / "cumulative_steps.png"),
+    ]
+    for path in (run.checkpoint_path, eval_path, *pictures, *run_dir.glob("trajectories*.png")):
+        run.logger.log_artifact(path)
+    final = {
+        f"eval/{set_name}/{key}": value
+        for set_name, record in records.items()
+        for key, value in record.items()
+        if isinstance(value, int | float)
+    }
+    run.logger.log_metrics(final, step=run.counters["frames"])
+    return TrainResult(records, history, run_dir, run.logger.run_id, dict(run.counters))
+
+
+def summary(result: TrainResult, cfg_logger: Any) -> str:
+    """The lines a finished run prints: where it wrote, what eval.json says, how to look."""
+    lines = [f"run directory: {result.run_dir}"]
+    for set_name, record in result.eval.items():
+        lines.append(
+            f"  {set_name} ({record['episodes']} episodes): {record_line(record)}, collisions"
+            f" {record['collisions']:.2f}"
+        )
+    if result.run_id is not None:
+        lines.append(f"MLflow run {result.run_id}: {ui_command(cfg_logger)}")
+    return "\n".join(lines)
+
+
+def _raise_keyboard_interrupt(signum: int, frame: Any) -> None:  # SIGTERM -> the Ctrl-C path
+    raise KeyboardInterrupt(f"signal {signum}")
