@@ -18,7 +18,7 @@ train: $(STAMP)
 	$(BIN)/usv-train $(ARGS)
 
 test: $(STAMP)
-	$(BIN)/python -m pytest $(ARGS)
+	$(BIN)/python -m pytest -n 2 --dist loadgroup $(ARGS)
 
 lint: $(STAMP)
 	$(BIN)/ruff check usv_rl tests benchmarks

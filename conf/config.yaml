@@ -8,13 +8,14 @@ defaults:
   - algo: ddpg
   - logger: mlflow
   - budget: default
+  - override hydra/job_logging: stdout  # no empty <app>.log in the run folder
   - _self_
 
 hydra:
-  run:
-    dir: outputs/runs/${now:%Y-%m-%d_%H-%M-%S}
+  run:  # the time and a random suffix: a folder no other run can have
+    dir: outputs/runs/${now:%Y-%m-%d_%H-%M-%S}_${usv_rl.suffix:}
   sweep:
-    dir: outputs/multirun/${now:%Y-%m-%d_%H-%M-%S}
+    dir: outputs/multirun/${now:%Y-%m-%d_%H-%M-%S}_${usv_rl.suffix:}
     subdir: ${hydra.job.num}
   callbacks:
     mlflow:

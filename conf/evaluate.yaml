@@ -3,7 +3,6 @@
 defaults:
   - config
   - evaluate_schema
-  - override hydra/job_logging: stdout
   - _self_
 
 hydra:

@@ -4,7 +4,6 @@ defaults:
   - config
   - plan_schema
   - planner: astar
-  - override hydra/job_logging: stdout
   - _self_
 
 hydra:

@@ -6,13 +6,11 @@ defaults:
   - table4_schema
   - planner: astar
   - preset: full
-  - override hydra/job_logging: stdout
   - _self_
 
 hydra:
   run:
     dir: ${out_dir}
-  output_subdir: null
   help:
     app_name: usv-table4
     header: |-

@@ -1,4 +1,10 @@
-"""Shared fixtures: one tiny MLflow-tracked Hydra sweep per launcher, in one store, per session."""
+"""Shared fixtures: one tiny MLflow-tracked Hydra sweep per launcher, in one store, per session.
+
+`make test` runs the suite on two pytest-xdist workers; the files whose tests share a slow
+fixture mark themselves with one `xdist_group`, so one worker builds it once. Each worker (and
+each process a test starts) uses one torch thread: two processes on two cores with two OpenMP
+threads each wait on each other.
+"""
 
 from __future__ import annotations
 
@@ -9,6 +15,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
+import torch
+
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    torch.set_num_threads(1)
 
 REPO = Path(__file__).resolve().parent.parent
 EXPERIMENT = "usv-rl"
@@ -56,6 +66,7 @@ def sandbox_env(root: Path) -> dict[str, str]:
     env["HOME"] = str(root / "home")
     env["MPLCONFIGDIR"] = str(root / "mplconfig")  # font cache built once, not per process
     env["MPLBACKEND"] = "Agg"
+    env["OMP_NUM_THREADS"] = "1"
     return env
 
 

@@ -46,7 +46,9 @@ MODULES = {module_name(p): p for p in sorted(PACKAGE.rglob("*.py"))}
 
 def layer_of(module: str) -> int:
     """The layer of the longest listed name that is ``module`` or a package holding it."""
-    candidates = [n for n in LAYERS if module == n or module.startswith(n + ".")]
+    candidates = [
+        n for n in LAYERS if module == n or (module.startswith(n + ".") and n != "usv_rl")
+    ]
     assert candidates, f"{module} is in no layer of docs/architecture.md"
     return LAYERS[max(candidates, key=len)]
 
@@ -60,9 +62,11 @@ def imported(path: Path) -> set[str]:
         elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
             if not node.module.startswith("usv_rl"):
                 continue
-            for alias in node.names:  # `from usv_rl import algos` imports a module
+            found.add(node.module)  # `from usv_rl.algos import common` runs usv_rl.algos too
+            for alias in node.names:
                 sub = f"{node.module}.{alias.name}"
-                found.add(sub if sub in MODULES else node.module)
+                if sub in MODULES:
+                    found.add(sub)
     return found
 
 
@@ -125,22 +129,14 @@ def python(code: str) -> str:
     return result.stdout.strip()
 
 
-def test_the_plain_world_imports_no_framework():
-    """geometry, dynamics and maps load without torchrl, Hydra, gymnasium or matplotlib."""
+def test_the_plain_world_imports_no_framework_and_the_public_names_load_on_first_use():
+    """geometry, dynamics and maps load without torchrl, Hydra, gymnasium or matplotlib; then
+    usv_rl.compose and usv_rl.make_env bring in what they need."""
     code = (
-        "import sys, usv_rl.geometry, usv_rl.dynamics, usv_rl.maps\n"
-        "print(','.join(m for m in ('torchrl', 'hydra', 'gymnasium', 'matplotlib')"
-        " if m in sys.modules))"
-    )
-    assert python(code) == ""
-
-
-def test_the_public_names_load_on_first_use():
-    code = (
-        "import sys, usv_rl\n"
-        "assert 'usv_rl.config' not in sys.modules and 'torchrl' not in sys.modules\n"
+        "import sys, usv_rl, usv_rl.geometry, usv_rl.dynamics, usv_rl.maps\n"
+        "print([m for m in ('torchrl', 'hydra', 'gymnasium', 'matplotlib') if m in sys.modules])\n"
         "cfg = usv_rl.compose(['map=harbor'])\n"
         "env = usv_rl.make_env(cfg, batch_size=2)\n"
         "print(cfg.map.name, tuple(env.batch_size))"
     )
-    assert python(code) == "harbor (2,)"
+    assert python(code).splitlines() == ["[]", "harbor (2,)"]

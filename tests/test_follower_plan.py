@@ -4,9 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -55,18 +52,6 @@ def sail(paths, maps, overrides=()):
     discrete = DISCRETE5_STEER if cfg.env.action_space == "discrete5" else None
     follower = LOSFollower(paths, FollowerConfig(), max_turn_deg(cfg.env), discrete_steer=discrete)
     return run_episodes(env, follower), follower, env
-
-
-def run_plan(*args: str, cwd: Path) -> subprocess.CompletedProcess:
-    env = {**os.environ, "PYTHONPATH": str(REPO)}
-    return subprocess.run(
-        [sys.executable, "-m", "usv_rl.apps.plan", *args],
-        cwd=cwd,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
 
 
 def test_follower_sails_l_path_on_open_map():
@@ -178,13 +163,12 @@ def test_cli_writes_eval_keys_and_picture(tmp_path, monkeypatch):
     assert (tmp_path / "p.png").stat().st_size > 0
 
 
-def test_cli_unreachable_goal_is_one_line(tmp_path):
+def test_cli_unreachable_goal_is_one_line(tmp_path, monkeypatch, capsys):
     # Map loading checks reachability, so the walled-in goal fails before any planner runs.
     (tmp_path / "walled.json").write_text(json.dumps(WALLED_IN))
-    done = run_plan("map=file", "map.path=walled.json", cwd=tmp_path)
-    assert done.returncode == 2
-    lines = done.stderr.strip().splitlines()
-    assert len(lines) == 1, done.stderr
+    assert run_in_process(monkeypatch, tmp_path, "plan", "map=file", "map.path=walled.json") == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1, lines
     assert lines[0].startswith("error: map.goal: [50, 24] is unreachable from start [5, 5]")
     assert not (tmp_path / "outputs").exists()
 

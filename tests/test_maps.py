@@ -33,6 +33,7 @@ ROOT = Path(__file__).resolve().parents[1]
 PRESET_DIR = ROOT / "conf" / "map"
 DATA_DIR = Path(__file__).resolve().parent / "data"
 PRESETS = ("paper", "channel", "harbor", "cluttered", "random", "file")
+PAPER_GRID = {"size": (320, 320), "cell_size_m": 5.0, "clearance_cells": 1.0}
 
 
 def small_map_dict(**overrides):
@@ -418,14 +419,7 @@ def test_reachability_matches_bfs_oracle_on_random_small_maps():
 def test_random_maps_are_solvable_and_well_formed():
     params = RandomMapParams()
     for seed in range(8):
-        m = random_map(
-            np.random.default_rng(seed),
-            params,
-            size=(320, 320),
-            cell_size_m=5.0,
-            clearance_cells=1.0,
-            name="r",
-        )
+        m = random_map(np.random.default_rng(seed), params, **PAPER_GRID, name="r")
         assert 10 <= len(m.obstacles) <= 20
         for x0, y0, x1, y1 in m.obstacles:
             assert 0 <= x0 <= x1 <= 320 and 0 <= y0 <= y1 <= 320
@@ -446,7 +440,9 @@ def test_random_maps_reachable_by_bfs_oracle():
         min_start_goal_distance_cells=40,
     )
     for seed in range(10):
-        m = random_map(np.random.default_rng(seed), params, size=(64, 64), clearance_cells=1.0)
+        m = random_map(
+            np.random.default_rng(seed), params, size=(64, 64), cell_size_m=5.0, clearance_cells=1.0
+        )
         free = ~grid_oracle_fast(m, 1.0)
         start = (math.floor(m.start[0]), math.floor(m.start[1]))
         goal = (math.floor(m.goal[0]), math.floor(m.goal[1]))
@@ -455,9 +451,9 @@ def test_random_maps_reachable_by_bfs_oracle():
 
 def test_random_map_seed_reproducible():
     params = RandomMapParams()
-    first = random_map(np.random.default_rng(5), params)
-    again = random_map(np.random.default_rng(5), params)
-    other = random_map(np.random.default_rng(6), params)
+    first = random_map(np.random.default_rng(5), params, **PAPER_GRID)
+    again = random_map(np.random.default_rng(5), params, **PAPER_GRID)
+    other = random_map(np.random.default_rng(6), params, **PAPER_GRID)
     assert first == again
     assert first.obstacles != other.obstacles
 
@@ -467,7 +463,8 @@ def test_random_map_anywhere_placement():
         placement="anywhere", min_start_goal_distance_cells=100, corner_margin_cells=10
     )
     for seed in range(5):
-        m = random_map(np.random.default_rng(seed), params, size=(200, 150))
+        grid = {**PAPER_GRID, "size": (200, 150)}
+        m = random_map(np.random.default_rng(seed), params, **grid)
         assert math.dist(m.start, m.goal) >= 100
         assert 10 <= m.start[0] <= 190 and 10 <= m.start[1] <= 140
         validate_map(m, clearance_cells=1.0)
@@ -476,7 +473,7 @@ def test_random_map_anywhere_placement():
 def test_random_map_gives_up_naming_map_random():
     impossible = RandomMapParams(min_start_goal_distance_cells=1000, max_tries=5)
     with pytest.raises(UsvConfigError, match=r"^map\.random: no solvable map after max_tries=5"):
-        random_map(np.random.default_rng(0), impossible)
+        random_map(np.random.default_rng(0), impossible, **PAPER_GRID)
 
 
 @pytest.mark.parametrize(
@@ -505,7 +502,7 @@ def test_random_map_param_errors(fields, expected):
 )
 def test_random_map_params_checked_against_the_map_size(fields, expected):
     with pytest.raises(UsvConfigError) as info:
-        random_map(np.random.default_rng(0), RandomMapParams(**fields))
+        random_map(np.random.default_rng(0), RandomMapParams(**fields), **PAPER_GRID)
     assert str(info.value).startswith(expected), str(info.value)
 
 
@@ -554,7 +551,7 @@ def test_map_pool_random_and_fixed():
     assert map_pool(cfg, 4, seed=11) == pool
     assert map_pool(cfg, 4, seed=12) != pool
     rng = np.random.default_rng(11)
-    assert pool[0].obstacles == random_map(rng, RandomMapParams()).obstacles
+    assert pool[0].obstacles == random_map(rng, RandomMapParams(), **PAPER_GRID).obstacles
     assert map_from_config(cfg).obstacles == map_pool(cfg, 1, seed=3)[0].obstacles
     fixed = MapConfig(start=[20, 20], goal=[300, 300])
     assert map_pool(fixed, 8, seed=0) == [map_from_config(fixed)]
@@ -656,34 +653,34 @@ def test_file_preset_requires_path_then_loads():
 
 
 def test_load_map_json_and_yaml_agree_and_round_trip(tmp_path):
-    from_json = load_map(DATA_DIR / "map_example.json")
-    from_yaml = load_map(DATA_DIR / "map_example.yaml")
+    from_json = load_map(DATA_DIR / "map_example.json", clearance_cells=1.0)
+    from_yaml = load_map(DATA_DIR / "map_example.yaml", clearance_cells=1.0)
     assert from_json.name == "example" and from_yaml.name == "map_example"
     assert from_json.start_heading_deg == 30.0 and from_yaml.start_heading_deg is None
     for field in ("size", "cell_size_m", "start", "goal", "obstacles"):
         assert getattr(from_json, field) == getattr(from_yaml, field)
     json_path = tmp_path / "m.json"
     json_path.write_text(json.dumps(from_json.to_dict()))
-    assert load_map(json_path) == from_json
+    assert load_map(json_path, clearance_cells=1.0) == from_json
     yaml_path = tmp_path / "m.yml"
     yaml_path.write_text(yaml.safe_dump(from_json.to_dict()))
-    assert load_map(yaml_path) == from_json
+    assert load_map(yaml_path, clearance_cells=1.0) == from_json
 
 
 def test_load_map_errors(tmp_path):
     missing = tmp_path / "nope.json"
     with pytest.raises(UsvConfigError, match=r"^map\.path: file not found: '.*nope\.json'$"):
-        load_map(missing)
+        load_map(missing, clearance_cells=1.0)
     with pytest.raises(UsvConfigError, match=r"^map\.path: '.*m\.txt' must end in one of"):
-        load_map(tmp_path / "m.txt")
+        load_map(tmp_path / "m.txt", clearance_cells=1.0)
     broken = tmp_path / "broken.json"
     broken.write_text("{ not json")
     with pytest.raises(UsvConfigError, match=r"^map\.path: cannot parse '.*broken\.json'"):
-        load_map(broken)
+        load_map(broken, clearance_cells=1.0)
     bad = tmp_path / "bad.yaml"
     bad.write_text(yaml.safe_dump(small_map_dict(start=[400, 10])))
     with pytest.raises(UsvConfigError) as info:
-        load_map(bad)
+        load_map(bad, clearance_cells=1.0)
     assert str(info.value) == (f"map.start: [400, 10] is outside the 320x320 map (in {str(bad)!r})")
     with pytest.raises(UsvConfigError, match=r"^map\.start: .* is inside map\.obstacles\[0\]"):
         load_map(DATA_DIR / "map_example.json", clearance_cells=16.0)

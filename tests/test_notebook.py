@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -15,6 +16,9 @@ from jupyter_client.kernelspec import KernelSpecManager, NoSuchKernel
 from mlflow import MlflowClient
 from nbclient import NotebookClient
 from scipy import stats
+
+# Its tests share slow fixtures: one pytest-xdist worker runs them all.
+pytestmark = pytest.mark.xdist_group("sweeps")
 
 NOTEBOOK = Path(__file__).resolve().parent.parent / "notebooks" / "compare_runs.ipynb"
 KERNEL = "python3"
@@ -66,9 +70,22 @@ def test_notebook_is_stored_without_outputs():
     assert sum(cell.cell_type == "markdown" for cell in nb.cells) >= len(code)
 
 
+def store_with_a_table4_run(sweep_store, folder: Path) -> str:
+    """A copy of the sweep store plus a finished run as ``usv-table4`` logs it (a summary of
+    other runs, tagged algorithm=table4), which the notebook must not count as an algorithm."""
+    copy = folder / "mlflow.db"
+    shutil.copy(sweep_store.tracking_uri.removeprefix("sqlite:///"), copy)
+    client = MlflowClient(tracking_uri=f"sqlite:///{copy}")
+    experiment = client.get_experiment_by_name(sweep_store.experiment)
+    run = client.create_run(experiment.experiment_id, tags={"algorithm": "table4"})
+    client.log_metric(run.info.run_id, "eval/paper/success_rate", 1.0)
+    client.set_terminated(run.info.run_id, "FINISHED")
+    return f"sqlite:///{copy}"
+
+
 def test_notebook_tabulates_every_logged_algorithm(sweep_store, kernel_env, monkeypatch):
     out = kernel_env / "out"
-    monkeypatch.setenv("USV_RL_TRACKING_URI", sweep_store.tracking_uri)
+    monkeypatch.setenv("USV_RL_TRACKING_URI", store_with_a_table4_run(sweep_store, kernel_env))
     monkeypatch.setenv("USV_RL_EXPERIMENT", sweep_store.experiment)
     monkeypatch.setenv("USV_RL_NOTEBOOK_OUT", str(out))
     nb = execute(kernel_env)
@@ -84,7 +101,7 @@ def test_notebook_tabulates_every_logged_algorithm(sweep_store, kernel_env, monk
     assert set(table.index.get_level_values("algorithm")) == algorithms
     client = MlflowClient(tracking_uri=sweep_store.tracking_uri)
     experiment = client.get_experiment_by_name(sweep_store.experiment)
-    runs = client.search_runs([experiment.experiment_id])
+    runs = client.search_runs([experiment.experiment_id])  # the original store: no table4 run
     for algorithm in algorithms:
         mine = [run for run in runs if run.data.tags.get("algorithm") == algorithm]
         assert len(mine) == len(sweep_store.seeds)

@@ -56,7 +56,9 @@ def random_maps(n: int = 12) -> list[Map]:
     maps = []
     for k in range(n):
         params = SMALL_PARAMS if k % 2 else anywhere
-        maps.append(random_map(rng, params, size=(40, 40), clearance_cells=CLEARANCE))
+        maps.append(
+            random_map(rng, params, size=(40, 40), cell_size_m=5.0, clearance_cells=CLEARANCE)
+        )
     return maps
 
 
@@ -205,8 +207,8 @@ def test_astar_path_is_a_valid_optimal_cell_path(clearance):
 
 def test_astar_straight_line_on_empty_map():
     m = make_map((10.5, 10.5), (60.5, 10.5), [])
-    np.testing.assert_allclose(astar(m), [[10.5, 10.5], [60.5, 10.5]])
-    assert grid_path_length(m) == pytest.approx(50.0)
+    np.testing.assert_allclose(astar(m, 1.0), [[10.5, 10.5], [60.5, 10.5]])
+    assert grid_path_length(m, 1.0) == pytest.approx(50.0)
 
 
 # --------------------------------------------------------------------------------------------
@@ -216,7 +218,7 @@ def test_astar_straight_line_on_empty_map():
 
 def test_shortest_path_empty_map_is_the_straight_line():
     m = make_map((3.2, 4.7), (91.0, 55.5), [])
-    path = shortest_path(m)
+    path = shortest_path(m, 1.0)
     np.testing.assert_allclose(path, [m.start, m.goal])
     assert path_length(path) == pytest.approx(math.dist(m.start, m.goal))
 
@@ -224,7 +226,7 @@ def test_shortest_path_empty_map_is_the_straight_line():
 def test_shortest_path_around_one_rectangle_by_hand():
     # Inflated box [39, 61]^2 between start and goal at y = 50: over the top two corners.
     m = make_map((10.0, 50.0), (90.0, 50.0), [(40.0, 40.0, 60.0, 60.0)])
-    path = shortest_path(m)
+    path = shortest_path(m, 1.0)
     expected = 2 * math.hypot(39 - 10, 61 - 50) + (61 - 39)
     assert path_length(path) == pytest.approx(expected, abs=1e-12)
     assert {tuple(p) for p in path[1:-1]} in (
@@ -236,7 +238,7 @@ def test_shortest_path_around_one_rectangle_by_hand():
 def test_shortest_path_not_through_the_diagonal():
     # The straight line would run along the box's diagonal: go via one corner instead.
     m = make_map((10.0, 10.0), (90.0, 90.0), [(40.0, 40.0, 60.0, 60.0)])
-    path = shortest_path(m)
+    path = shortest_path(m, 1.0)
     assert path_length(path) == pytest.approx(2 * math.hypot(29, 51), abs=1e-12)
     assert len(path) == 3
 
@@ -244,15 +246,15 @@ def test_shortest_path_not_through_the_diagonal():
 def test_shortest_path_may_touch_a_corner_and_run_along_an_edge():
     box = [(40.0, 40.0, 60.0, 60.0)]
     corner = make_map((29.0, 51.0), (49.0, 71.0), box)  # the line grazes corner (39, 61)
-    assert path_length(shortest_path(corner)) == pytest.approx(math.hypot(20, 20), abs=1e-12)
+    assert path_length(shortest_path(corner, 1.0)) == pytest.approx(math.hypot(20, 20), abs=1e-12)
     edge = make_map((10.0, 61.0), (90.0, 61.0), box)  # the line runs along the top edge
-    assert path_length(shortest_path(edge)) == pytest.approx(80.0, abs=1e-12)
+    assert path_length(shortest_path(edge, 1.0)) == pytest.approx(80.0, abs=1e-12)
 
 
 def test_shortest_path_stays_on_the_map():
     # The box reaches the bottom edge; the inflated corners below y = 0 are not usable.
     m = make_map((10.0, 5.0), (90.0, 5.0), [(40.0, 0.0, 60.0, 30.0)])
-    path = shortest_path(m)
+    path = shortest_path(m, 1.0)
     assert path[:, 1].min() >= 0.0
     expected = 2 * math.hypot(29, 26) + 22
     assert path_length(path) == pytest.approx(expected, abs=1e-12)
@@ -262,7 +264,7 @@ def test_shortest_path_matches_separating_axis_oracle():
     rng = np.random.default_rng(11)
     for m in random_maps(6) + [integer_map(rng) for _ in range(6)]:
         try:
-            length = path_length(shortest_path(m))
+            length = path_length(shortest_path(m, 1.0))
         except UsvConfigError:
             with pytest.raises(nx.NetworkXNoPath):
                 oracle_visibility_length(m)
@@ -281,10 +283,10 @@ def test_lengths_are_ordered_and_paths_are_clear():
     checked = 0
     for m in random_maps(12) + integer_maps:
         try:
-            grid = astar(m)
+            grid = astar(m, 1.0)
         except UsvConfigError:
             continue  # grid-unreachable integer map
-        exact, anyangle = shortest_path(m), theta_star(m)
+        exact, anyangle = shortest_path(m, 1.0), theta_star(m, 1.0)
         checked += 1
         for path in (exact, anyangle, grid):
             np.testing.assert_array_equal(path[0], m.start)
@@ -299,7 +301,7 @@ def test_lengths_are_ordered_and_paths_are_clear():
 
 def test_theta_star_is_straight_with_line_of_sight():
     m = make_map((10.0, 10.0), (90.0, 37.0), [(40.0, 60.0, 60.0, 80.0)])
-    np.testing.assert_allclose(theta_star(m), [m.start, m.goal])
+    np.testing.assert_allclose(theta_star(m, 1.0), [m.start, m.goal])
 
 
 # --------------------------------------------------------------------------------------------
@@ -314,14 +316,14 @@ WALL = [(50.0, 0.0, 52.0, 100.0)]  # splits the map in two
 def test_unreachable_goal_raises(planner):
     m = make_map((10.5, 50.5), (90.5, 50.5), WALL)
     with pytest.raises(UsvConfigError, match=r"^map\.goal: \[90\.5, 50\.5\] is unreachable"):
-        planner(m)
+        planner(m, 1.0)
 
 
 @pytest.mark.parametrize("planner", [astar, theta_star, shortest_path])
 def test_start_inside_obstacle_raises(planner):
     m = make_map((50.5, 50.5), (90.5, 50.5), WALL)
     with pytest.raises(UsvConfigError, match=r"^map\.start: \[50\.5, 50\.5\]"):
-        planner(m)
+        planner(m, 1.0)
 
 
 def test_prebuilt_graph_must_match_the_query():

@@ -5,6 +5,9 @@ from __future__ import annotations
 import pytest
 from mlflow import MlflowClient
 
+# Its tests share slow fixtures: one pytest-xdist worker runs them all.
+pytestmark = pytest.mark.xdist_group("sweeps")
+
 PARENT_TAG = "mlflow.parentRunId"  # MLflow's own nesting tag, read by its UI
 
 

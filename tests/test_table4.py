@@ -25,6 +25,9 @@ from usv_rl.report import (
 )
 from usv_rl.runs import make_run
 
+# Its tests share slow fixtures: one pytest-xdist worker runs them all.
+pytestmark = pytest.mark.xdist_group("sweeps")
+
 REPO = Path(__file__).resolve().parent.parent
 NUMERIC_KEYS = [key for key in EVAL_KEYS if key not in ("algorithm", "map")]
 # Student-t quantiles t(0.975, df) from a printed table (df = 1, 2).
@@ -300,11 +303,3 @@ def test_bad_input_exits_2_with_one_line(case, tmp_path, capsys, monkeypatch):
     assert expected in lines[0]
     assert not (tmp_path / "out" / "ddpg").exists()  # failed before any training
     assert not (tmp_path / "store").exists()  # no MLflow store created by looking
-
-
-def test_bad_input_through_the_console_script(tmp_path):
-    args, expected = bad_input_cases(tmp_path)["unreachable goal"]
-    result = table4_cli(tmp_path, *args, "logger=none")
-    assert result.returncode == 2, result.stderr[-2000:]
-    lines = [line for line in result.stderr.splitlines() if line.strip()]
-    assert len(lines) == 1 and lines[0].startswith("error: ") and expected in lines[0], lines

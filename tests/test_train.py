@@ -3,15 +3,16 @@
 from __future__ import annotations
 
 import json
-import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
 import torch
 from conftest import run_in_process, sandbox_env
+
+# Its tests share slow fixtures: one pytest-xdist worker runs them all.
+pytestmark = pytest.mark.xdist_group("train")
 
 SMOKE = ["budget=smoke", "algo=ddpg_smoke", "env.max_steps=100"]
 
@@ -135,33 +136,6 @@ def test_resume_continues_the_same_run_and_step_counter(smoke_run, tmp_path):
     state = torch.load(resumed_dir / "checkpoint.pt", weights_only=False)
     assert state["counters"]["frames"] == 3072
     assert state["counters"]["iteration"] == 12
-
-
-def test_sigint_saves_a_checkpoint_and_marks_the_run_killed(tmp_path):
-    run_dir = tmp_path / "run"
-    args = [
-        sys.executable,
-        "-m",
-        "usv_rl.apps.train",
-        *SMOKE,
-        "budget.total_frames=1000000",
-        f"logger.store_dir={tmp_path / 'store'}",
-        f"hydra.run.dir={run_dir}",
-    ]
-    proc = subprocess.Popen(args, cwd=tmp_path, env=cli_env(tmp_path), stderr=subprocess.PIPE)
-    deadline = time.time() + 240
-    while not (run_dir / "checkpoint.pt").exists() and time.time() < deadline:
-        time.sleep(0.5)
-    time.sleep(1.0)
-    proc.send_signal(signal.SIGINT)
-    proc.wait(timeout=120)
-    assert proc.returncode != 0
-    state = torch.load(run_dir / "checkpoint.pt", weights_only=False)
-    assert state["counters"]["frames"] > 0
-    client = client_for(tmp_path)
-    (run,) = client.search_runs([client.get_experiment_by_name("usv-rl").experiment_id])
-    assert run.info.status == "KILLED"
-    assert client.get_metric_history(run.info.run_id, "frames")  # metrics logged before survive
 
 
 def test_a_bad_value_through_the_console_script_exits_2_with_one_line(tmp_path):

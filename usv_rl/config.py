@@ -10,9 +10,11 @@ with status 2.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import logging
 import os
+import secrets
 import shutil
 import sys
 from collections.abc import Callable, Mapping, Sequence
@@ -21,26 +23,33 @@ from pathlib import Path
 from typing import Any
 
 import hydra
+import yaml
 from hydra.core.config_store import ConfigStore
 from hydra.core.global_hydra import GlobalHydra
 from hydra.core.hydra_config import HydraConfig
+from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.errors import HydraException
+from hydra.initialize import get_gh_backup, restore_gh_from_backup
 from omegaconf import MISSING, DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
+from usv_rl.algos import ALGORITHMS
 from usv_rl.algos.a2c import A2CConfig
 from usv_rl.algos.ddpg import DDPGConfig
 from usv_rl.budget import BudgetConfig
+from usv_rl.checkpoint import LOCK_NAME, load_checkpoint
 from usv_rl.env import EnvConfig
 from usv_rl.errors import UsvConfigError
-from usv_rl.fields import check_fields, ranged, user_error
+from usv_rl.fields import as_schema, check_fields, ranged, user_error
 from usv_rl.map_config import MapConfig
 from usv_rl.planners.sailing import PlannerConfig
 from usv_rl.report import Method
 from usv_rl.rewards import RewardConfig
-from usv_rl.tracking import LoggerConfig
+from usv_rl.saved_config import read_saved_config
+from usv_rl.tracking import LoggerConfig, find_checkpoint
 
-CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
+CONF_DIR = Path(__file__).resolve().parent / "conf"  # a link to the checkout's conf/
+RESUME_SAFE = ("budget", "logger")  # config nodes a resume may change
 
 
 @dataclass
@@ -90,8 +99,8 @@ class Table4Config(Config):
     methods: list[Method] = field(default_factory=lambda: list(Method))
     seeds: list[int] = ranged(factory=lambda: [0, 1, 2, 3, 4], ge=0, le=2**32 - 1)
     smooth: int = ranged(25, ge=1)  # moving-average window (episodes) of Figure 5's curves
-    algo_options: dict[str, str] = field(default_factory=dict)  # method -> algo option
-    out_dir: str = "outputs/table4/${now:%Y-%m-%d_%H-%M-%S}"  # also Hydra's run dir
+    algo_options: dict[Method, str] = field(default_factory=dict)  # method -> algo option
+    out_dir: str = "outputs/table4/${now:%Y-%m-%d_%H-%M-%S}_${usv_rl.suffix:}"  # = hydra.run.dir
     from_sweep: str | None = None  # aggregate a folder or MLflow experiment instead of running
 
     def __post_init__(self) -> None:
@@ -114,7 +123,12 @@ ALGO_SCHEMAS = {"ddpg_schema": DDPGConfig, "a2c_schema": A2CConfig}
 
 
 def register_configs() -> None:
-    """Register every schema in Hydra's ConfigStore (idempotent)."""
+    """Register every schema in Hydra's ConfigStore, and the ``usv_rl.suffix`` resolver that
+    makes run folders unique (idempotent)."""
+    # Six random hex digits, drawn once per composed config (sweep jobs share their sweep's).
+    OmegaConf.register_new_resolver(
+        "usv_rl.suffix", lambda: secrets.token_hex(3), use_cache=True, replace=True
+    )
     store = ConfigStore.instance()
     for name, node in SCHEMAS.items():
         store.store(name=name, node=node)
@@ -128,32 +142,91 @@ def compose(
     """The config an app sees, composed from ``conf/`` with Hydra overrides; with ``validate``
     every schema's checks have run. Any error is one :class:`UsvConfigError` line."""
     register_configs()
+    before = get_gh_backup()  # a running Hydra app (ours or not) keeps its own state
+    GlobalHydra.instance().clear()
     try:
-        if GlobalHydra.instance().is_initialized():  # inside a running app: its conf/ search path
+        with hydra.initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
             cfg = hydra.compose(config_name=config_name, overrides=list(overrides))
-        else:
-            with hydra.initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-                cfg = hydra.compose(config_name=config_name, overrides=list(overrides))
         if validate:
             OmegaConf.to_object(cfg)
     except (HydraException, OmegaConfBaseException) as err:
         raise user_error(err) from None
+    finally:
+        restore_gh_from_backup(before)
     return cfg
 
 
 def with_overrides(saved: Mapping[str, Any], overrides: Sequence[str], config_name: str) -> Any:
-    """A saved (resolved) config with command-line overrides applied: every value that the
-    overrides change in a composition of ``config_name`` is set in ``saved`` (keys outside
-    ``saved``'s top level, such as an app's own options, are left out)."""
-    base = _leaves(OmegaConf.to_container(compose([], config_name, validate=False)))
-    changed = _leaves(
-        OmegaConf.to_container(compose(overrides, config_name, validate=False), resolve=True)
-    )
-    cfg = OmegaConf.create(dict(saved))
-    for key, value in changed.items():
-        if key.split(".")[0] in cfg and (key not in base or base[key] != value):
-            OmegaConf.update(cfg, key, value, merge=False)
+    """A saved (resolved) run config, with command-line overrides applied as Hydra would apply
+    them: a group override (``map=cluttered``) replaces that node, an experiment sets what its
+    file sets, a value override sets that value; an app's own options are left out. Checked
+    against the schemas, as a composed config is."""
+    cfg, _ = _apply(saved, overrides, config_name)
     return cfg
+
+
+def _apply(
+    saved: Mapping[str, Any], overrides: Sequence[str], config_name: str
+) -> tuple[DictConfig, list[tuple[str, str]]]:
+    """``with_overrides``, and (override, dotted key) of every key each override set."""
+    cfg = read_saved_config(saved)
+    composed = compose(overrides, config_name, validate=False)
+    parsed = OverridesParser.create().parse_overrides(list(overrides))
+    groups = [o for o in parsed if (CONF_DIR / o.key_or_group).is_dir()]
+    touched = [(o.input_line, key) for o in groups for key in _group_keys(o)]  # groups first,
+    touched += [(o.input_line, o.key_or_group) for o in parsed if o not in groups]  # as Hydra
+    for arg, key in touched:
+        if arg.lstrip().startswith("~"):
+            raise UsvConfigError(f"{key}: {arg!r} cannot delete a setting of a saved run")
+        if key.split(".")[0] in cfg:
+            OmegaConf.update(cfg, key, OmegaConf.select(composed, key), merge=False)
+    known = {f.name for f in dataclasses.fields(Config)}
+    try:
+        checked = OmegaConf.merge(
+            OmegaConf.structured(Config), {k: v for k, v in cfg.items() if k in known}
+        )
+        OmegaConf.to_object(checked)
+    except OmegaConfBaseException as err:
+        raise user_error(err) from None
+    as_schema(checked.algo, ALGORITHMS[checked.algo.name][0], "algo")
+    return checked, touched
+
+
+def _group_keys(override: Any) -> list[str]:
+    """The dotted keys a group override sets: its node, or for a ``_global_`` option (an
+    experiment) the groups it overrides and the values it sets."""
+    group, option = override.key_or_group, str(override.value())
+    text = (CONF_DIR / group / f"{option}.yaml").read_text()
+    if not text.startswith("# @package _global_"):
+        return [group.replace("/", ".")]
+    body = yaml.safe_load(text) or {}
+    keys = []
+    for entry in body.pop("defaults", []):  # `- override /env: fossen3dof`
+        if isinstance(entry, dict):
+            keys += [key.split()[-1].lstrip("/").replace("/", ".") for key in entry]
+    return keys + list(_leaves(body))
+
+
+def resume_config(cfg: DictConfig, overrides: Sequence[str]) -> tuple[DictConfig, list[str]]:
+    """The config to resume ``cfg.resume`` with: the checkpoint's own, with the given overrides
+    on top where they are safe to change (``RESUME_SAFE``: how long, how logged). An override
+    that would change the problem or the network (map, reward, env, algo, seed) is refused;
+    one that repeats the checkpoint's own value is fine."""
+    given = [arg for arg in overrides if arg.split("=", 1)[0].lstrip("+~") != "resume"]
+    path = find_checkpoint(cfg.resume, cfg.logger)
+    saved = load_checkpoint(path)["config"]
+    resumed, touched = _apply(saved, given, "config")
+    before = read_saved_config(saved)
+    for arg, key in touched:
+        if key.split(".")[0] in RESUME_SAFE:
+            continue
+        if OmegaConf.select(resumed, key) != OmegaConf.select(before, key):
+            raise UsvConfigError(
+                f"{key}: {arg!r} would change the run being resumed; its map, reward, env, algo"
+                f" and seed are the checkpoint's (only {', '.join(RESUME_SAFE)} may change)"
+            )
+    resumed.resume = str(path)
+    return resumed, given
 
 
 def _leaves(node: Any, prefix: str = "") -> dict[str, Any]:
@@ -167,14 +240,18 @@ def _leaves(node: Any, prefix: str = "") -> dict[str, Any]:
 
 
 def _remove_if_unused(run_dir: Path) -> None:
-    """Delete a run folder that holds nothing but Hydra's own files (``.hydra/``, empty logs),
-    so that a run refused for a user error leaves no folder behind."""
-    if not run_dir.is_dir() or run_dir.resolve() == Path.cwd().resolve():
+    """Delete a run folder Hydra made for this run (it holds ``.hydra/``) when it holds nothing
+    else but bookkeeping (empty logs, the run lock), so that a run refused for a user error
+    leaves no folder behind; a folder without ``.hydra/`` is the user's and is kept."""
+    if not (run_dir / ".hydra").is_dir() or run_dir.resolve() == Path.cwd().resolve():
         return
     for path in run_dir.rglob("*"):
-        ours = ".hydra" in path.relative_to(run_dir).parts
-        empty_log = path.suffix == ".log" and path.stat().st_size == 0
-        if path.is_file() and not (ours or empty_log):
+        if path.is_symlink():
+            return
+        if not path.is_file():
+            continue
+        bookkeeping = ".hydra" in path.relative_to(run_dir).parts or path.name == LOCK_NAME
+        if not (bookkeeping or (path.suffix == ".log" and path.stat().st_size == 0)):
             return
     shutil.rmtree(run_dir)
 
@@ -194,11 +271,14 @@ def hydra_app(config_name: str) -> Callable[[Callable[[DictConfig], Any]], Calla
         @functools.wraps(task)
         def job(cfg: DictConfig) -> Any:
             try:
-                OmegaConf.to_object(cfg)  # every schema's checks, before any work
+                try:
+                    OmegaConf.to_object(cfg)  # every schema's checks, before any work
+                except OmegaConfBaseException as err:
+                    raise user_error(err) from None
                 return task(cfg)
-            except (UsvConfigError, OmegaConfBaseException) as err:
+            except UsvConfigError as err:
                 _remove_if_unused(Path(HydraConfig.get().runtime.output_dir))
-                exit_with(err if isinstance(err, UsvConfigError) else user_error(err))
+                exit_with(err)
 
         main = hydra.main(config_path=str(CONF_DIR), config_name=config_name, version_base="1.3")
         app = main(job)

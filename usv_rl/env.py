@@ -155,6 +155,7 @@ class USVEnv(EnvBase):
         self._turns = torch.zeros(n, dtype=torch.int64, device=self.device)
         self._collisions = torch.zeros(n, dtype=torch.int64, device=self.device)
         self._success = torch.zeros(n, dtype=torch.bool, device=self.device)
+        self._invalid_actions = torch.zeros(n, dtype=torch.int64, device=self.device)
         self._turn_direction = torch.zeros(n, **f32)  # sign of the last step's turn, 0 if none
 
         self._outcome, self._kinematic_outcome, self._sense = make_step_functions(
@@ -190,6 +191,7 @@ class USVEnv(EnvBase):
             path_length_m=Unbounded(shape=(n,), **f32),
             turns=Unbounded(shape=(n,), **i64),
             collisions=Unbounded(shape=(n,), **i64),
+            invalid_actions=Unbounded(shape=(n,), **i64),
             success=Unbounded(shape=(n,), dtype=torch.bool, device=self.device),
             turn_direction=Bounded(low=-1.0, high=1.0, shape=(n,), **f32),
             reward_terms=Composite(
@@ -243,16 +245,36 @@ class USVEnv(EnvBase):
             "turns": self._turns.clone(),
             "collisions": self._collisions.clone(),
             "success": self._success.clone(),
+            "invalid_actions": self._invalid_actions.clone(),
             "turn_direction": self._turn_direction.clone(),
             "reward_terms": terms,
         }
 
-    def _steer_speed(self, action: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
-        """Steering command [N] and speed command [N] (None: full speed, no speed control)."""
+    def _steer_speed(
+        self, action: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor | None, torch.Tensor]:
+        """Steering [N] and speed [N] commands (speed None: full speed, no speed control), and
+        which actions were invalid [N]. A non-finite action is the zero command (straight on;
+        with speed control, half way between the slowest and the full speed); a discrete index
+        outside 0..4 is an error."""
         if self.env_cfg.action_space == ActionSpace.discrete5:
-            return self._discrete_steer[action.long().reshape(-1)], None
-        action = action.to(torch.float32).clamp(-1.0, 1.0)
-        return action[..., 0], action[..., 1] if self.env_cfg.speed_control else None
+            action = action.reshape(-1)
+            if action.is_floating_point():
+                invalid = ~torch.isfinite(action)
+            else:
+                invalid = torch.zeros_like(action, dtype=torch.bool)
+            index = torch.where(invalid, DISCRETE5_STEER.index(0.0), action).long()
+            outside = (index < 0) | (index >= len(DISCRETE5_STEER))
+            if bool(outside.any()):
+                raise ValueError(
+                    f"action: {index[outside].tolist()} not in 0..{len(DISCRETE5_STEER) - 1}"
+                    " (env.action_space=discrete5 takes the index of a steering command)"
+                )
+            return self._discrete_steer[index], None, invalid
+        action = action.to(torch.float32)
+        invalid = ~torch.isfinite(action).all(dim=-1)
+        action = torch.where(invalid[:, None], 0.0, action).clamp(-1.0, 1.0)
+        return action[..., 0], action[..., 1] if self.env_cfg.speed_control else None, invalid
 
     # ----------------------------------------------------------------- reset
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
@@ -296,6 +318,9 @@ class USVEnv(EnvBase):
         self._turns = merge(torch.zeros_like(self._turns), self._turns)
         self._collisions = merge(torch.zeros_like(self._collisions), self._collisions)
         self._success = merge(torch.zeros_like(self._success), self._success)
+        self._invalid_actions = merge(
+            torch.zeros_like(self._invalid_actions), self._invalid_actions
+        )
         self._turn_direction = merge(torch.zeros_like(self._turn_direction), self._turn_direction)
 
         zeros = torch.zeros(n, dtype=torch.float32, device=self.device)
@@ -316,7 +341,8 @@ class USVEnv(EnvBase):
     # ------------------------------------------------------------------ step
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         cfg = self.env_cfg
-        steer, speed = self._steer_speed(tensordict["action"])
+        steer, speed, invalid = self._steer_speed(tensordict["action"])
+        self._invalid_actions = self._invalid_actions + invalid.long()
         x0, y0 = self._xy
         rest = (
             self._goal, self._sides, self._padding, self._turn_direction,

@@ -34,6 +34,7 @@ EVAL_KEYS = (
     "path_length_m",
     "turns",
     "collisions",
+    "invalid_actions",
 )
 
 
@@ -51,6 +52,7 @@ def run_episodes(
         "path_length_m": torch.zeros(n),
         "turns": torch.zeros(n, dtype=torch.int64),
         "collisions": torch.zeros(n, dtype=torch.int64),
+        "invalid_actions": torch.zeros(n, dtype=torch.int64),
     }
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
         td = env.reset()
@@ -63,7 +65,7 @@ def run_episodes(
             positions.append(nxt["position"].clone())
             done = nxt["done"].reshape(n) & active
             results["reward"] += torch.where(active, nxt["reward"].reshape(n), 0.0)
-            for key in ("path_length_m", "turns", "collisions", "success"):
+            for key in ("path_length_m", "turns", "collisions", "success", "invalid_actions"):
                 results[key] = torch.where(active, nxt[key].reshape(n), results[key])
             results["steps"] = torch.where(active, nxt["step_count"].reshape(n), results["steps"])
             finished |= done
@@ -93,6 +95,7 @@ def summarize(per_boat: dict[str, Any], *, algorithm: str, map_name: str) -> dic
         "path_length_m": _mean(per_boat["path_length_m"][success]),
         "turns": _mean(per_boat["turns"][success]),
         "collisions": float(per_boat["collisions"].mean()),
+        "invalid_actions": float(per_boat["invalid_actions"].mean()),  # non-finite actions
     }
 
 

@@ -75,9 +75,12 @@ def ranged(
 
 @functools.cache
 def _enum_types(cls: type) -> dict[str, type[Enum]]:
-    """Fields annotated with an Enum (plain, Optional or a list of them) and their Enum."""
+    """Fields annotated with an Enum (plain, Optional or a list of them) and their Enum; a dict
+    keyed by an Enum is typed by OmegaConf alone."""
     found = {}
     for name, hint in typing.get_type_hints(cls).items():
+        if typing.get_origin(hint) is dict:
+            continue
         for arg in (hint, *typing.get_args(hint)):
             for inner in (arg, *typing.get_args(arg)):
                 if isinstance(inner, type) and issubclass(inner, Enum):

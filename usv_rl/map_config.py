@@ -18,6 +18,8 @@ import numpy as np
 from usv_rl.errors import UsvConfigError
 from usv_rl.fields import check_fields, ranged
 from usv_rl.maps import (
+    MAX_OBSTACLES,
+    MAX_SIDE_CELLS,
     Map,
     cell_of,
     checked_clearance,
@@ -57,7 +59,7 @@ class Placement(StrEnum):
 class RandomMapParams:
     """How random maps are drawn (ranges are inclusive [min, max])."""
 
-    n_obstacles: list[int] = ranged(factory=lambda: [10, 20], ge=0)
+    n_obstacles: list[int] = ranged(factory=lambda: [10, 20], ge=0, le=MAX_OBSTACLES)
     obstacle_size_cells: list[float] = ranged(factory=lambda: [10.0, 50.0], gt=0)
     placement: Placement = Placement.corners
     # Distance of start/goal from the map edges (corners: exact offset; anywhere: minimum).
@@ -82,7 +84,7 @@ class MapConfig:
 
     source: MapSource = MapSource.inline
     name: str = ""
-    size: list[int] = ranged(factory=lambda: [320, 320], ge=1)  # [W, H] cells
+    size: list[int] = ranged(factory=lambda: [320, 320], ge=1, le=MAX_SIDE_CELLS)  # [W, H] cells
     cell_size_m: float = ranged(5.0, gt=0)
     start: list[float] | None = ranged(None)  # [x, y] cells
     goal: list[float] | None = ranged(None)
@@ -174,9 +176,9 @@ def random_map(
     rng: np.random.Generator,
     params: RandomMapParams,
     *,
-    size: Sequence[int] = (320, 320),
-    cell_size_m: float = 5.0,
-    clearance_cells: float = 1.0,
+    size: Sequence[int],
+    cell_size_m: float,
+    clearance_cells: float,
     name: str = "random",
 ) -> Map:
     """Draw a solvable random map (heading towards the goal), retrying up to `max_tries` times."""

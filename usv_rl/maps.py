@@ -28,6 +28,10 @@ REQUIRED_KEYS = ("size", "cell_size_m", "start", "goal", "obstacles")
 OPTIONAL_KEYS = ("start_heading_deg", "name")
 MAP_KEYS = REQUIRED_KEYS + OPTIONAL_KEYS
 MAP_SUFFIXES = (".json", ".yaml", ".yml")
+# The largest maps the planners and the env are sized for: a 2048-cell side is a 16M-cell grid
+# for A*, 500 rectangles a 2000-corner visibility graph for the exact shortest path.
+MAX_SIDE_CELLS = 2048
+MAX_OBSTACLES = 500
 # 4-connected structuring element: reachability with 8 moves and no corner cutting.
 CROSS = np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]], dtype=bool)
 
@@ -104,12 +108,17 @@ def _numbers(value: Any, length: int, where: str) -> list[float]:
 
 
 def checked_size(value: Any, where: str) -> tuple[int, int]:
-    """(W, H) as positive integers."""
+    """(W, H) as positive integers of at most MAX_SIDE_CELLS."""
     nums = _numbers(value, 2, where)
     for i, v in enumerate(nums):
         if v <= 0 or v != int(v):
             raise UsvConfigError(
                 f"{where}[{i}]: {plain_value(value[i])} must be a positive integer"
+            )
+        if v > MAX_SIDE_CELLS:
+            raise UsvConfigError(
+                f"{where}[{i}]: {plain_value(value[i])} cells is more than the {MAX_SIDE_CELLS}"
+                " a map side may have"
             )
     return int(nums[0]), int(nums[1])
 
@@ -185,6 +194,11 @@ def map_from_dict(data: Mapping[str, Any], *, where: str = "map") -> Map:
     if not isinstance(raw_obstacles, Sequence) or isinstance(raw_obstacles, str | bytes):
         raise UsvConfigError(
             f"{where}.obstacles: {plain_value(raw_obstacles)!r} is not a list of rectangles"
+        )
+    if len(raw_obstacles) > MAX_OBSTACLES:
+        raise UsvConfigError(
+            f"{where}.obstacles: {len(raw_obstacles)} rectangles is more than the"
+            f" {MAX_OBSTACLES} a map may have"
         )
     obstacles = tuple(
         _rect(rect, size, f"{where}.obstacles[{i}]") for i, rect in enumerate(raw_obstacles)
@@ -270,13 +284,20 @@ def validate_map(m: Map, *, clearance_cells: float, where: str = "map") -> None:
 
 def _read_map_file(path: Path) -> Any:
     """Parsed JSON/YAML content of a map file."""
+    if path.is_dir():
+        raise UsvConfigError(f"map.path: {str(path)!r} is a folder, not a map file")
     if path.suffix.lower() not in MAP_SUFFIXES:
         raise UsvConfigError(
             f"map.path: {str(path)!r} must end in one of {', '.join(MAP_SUFFIXES)}"
         )
     if not path.is_file():
         raise UsvConfigError(f"map.path: file not found: {str(path)!r}")
-    text = path.read_text(encoding="utf-8")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as err:
+        raise UsvConfigError(
+            f"map.path: {str(path)!r} is not UTF-8 text (byte {err.start}: {err.reason})"
+        ) from None
     try:
         if path.suffix.lower() == ".json":
             return json.loads(text)
@@ -286,7 +307,7 @@ def _read_map_file(path: Path) -> Any:
         raise UsvConfigError(f"map.path: cannot parse {str(path)!r}: {first_line}") from err
 
 
-def load_map(path: str | Path, *, clearance_cells: float = 1.0) -> Map:
+def load_map(path: str | Path, *, clearance_cells: float) -> Map:
     """Load and fully validate a JSON/YAML map file; an empty name becomes the file stem."""
     path = Path(path)
     data = _read_map_file(path)

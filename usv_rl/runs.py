@@ -15,7 +15,7 @@ from typing import Any
 
 from omegaconf import OmegaConf
 
-from usv_rl.algos import make_agent
+from usv_rl.algos import make_agent, restore_agent
 from usv_rl.checkpoint import CHECKPOINT_NAME, load_checkpoint
 from usv_rl.env import make_env
 from usv_rl.errors import UsvConfigError
@@ -25,6 +25,7 @@ from usv_rl.maps import map_from_dict
 from usv_rl.planners.sailing import plan_and_sail
 from usv_rl.planners.visibility import shortest_path_length_m
 from usv_rl.report import LEARNERS, Method, training_summary
+from usv_rl.saved_config import read_saved_config
 from usv_rl.tracking import finished_runs
 from usv_rl.training import train
 
@@ -70,12 +71,12 @@ def figure_cfg(cfg: Any) -> Any:
     return OmegaConf.merge(cfg, {"env": still, "map": {"resample": "fixed"}})
 
 
-def greedy_paths(cfg: Any, agent_state: Mapping[str, Any]) -> dict[str, list[list[float]]]:
+def greedy_paths(cfg: Any, checkpoint: Path) -> dict[str, list[list[float]]]:
     """The trained agent's greedy path (cells) on the first map of every evaluation set."""
     first_maps = {name: map_from_dict(data) for name, data in set_info(cfg)[0].items()}
     some_map = list(first_maps.values())[:1]  # the agent's env needs no whole random pool
     agent = make_agent(cfg.algo, make_env(cfg, cfg.algo.num_envs, seed=cfg.seed, maps=some_map))
-    agent.load_state_dict(agent_state)
+    restore_agent(agent, load_checkpoint(checkpoint)["agent"], checkpoint)
     still = figure_cfg(cfg)
     paths = {}
     for name, m in first_maps.items():
@@ -91,8 +92,7 @@ def fill_paths(runs: Sequence[dict[str, Any]]) -> None:
         if set(run["maps"]) <= set(run["paths"]) or not checkpoint or config is None:
             continue
         if Path(checkpoint).is_file():
-            agent_state = load_checkpoint(checkpoint)["agent"]
-            run["paths"].update(greedy_paths(OmegaConf.create(config), agent_state))
+            run["paths"].update(greedy_paths(read_saved_config(config), Path(checkpoint)))
 
 
 def make_run(
@@ -131,14 +131,13 @@ def make_run(
 def learner_run(cfg: Any, run_dir: Path, overrides: Sequence[str]) -> dict[str, Any]:
     """Train one learner seed in ``run_dir`` and build its run record."""
     result = train(cfg, run_dir, overrides)
-    state = load_checkpoint(result.run_dir / CHECKPOINT_NAME)
     return make_run(
         cfg.algo.name,
         cfg.seed,
         result.eval,
         cfg=cfg,
         history=result.history,
-        paths=greedy_paths(cfg, state["agent"]),
+        paths=greedy_paths(cfg, result.run_dir / CHECKPOINT_NAME),
         run_id=result.run_id,
     )
 
@@ -178,7 +177,7 @@ def reusable(run_dir: Path, cfg: Any) -> dict[str, Any] | None:
 
 def job_folder_run(job: Path) -> dict[str, Any]:
     """A run record from a ``usv-train`` job folder (config.yaml, eval.json, checkpoint.pt)."""
-    cfg = OmegaConf.load(job / "config.yaml")
+    cfg = read_saved_config(OmegaConf.to_container(OmegaConf.load(job / "config.yaml")))
     records = json.loads((job / "eval.json").read_text())
     checkpoint = job / CHECKPOINT_NAME
     state = load_checkpoint(checkpoint) if checkpoint.is_file() else {}
@@ -237,7 +236,7 @@ def mlflow_runs(name: str, cfg_logger: Any) -> list[dict[str, Any]]:
                 algorithm,
                 int(found["tags"].get("seed", 0)),
                 records,
-                cfg=OmegaConf.create(config) if config else None,
+                cfg=read_saved_config(config) if config else None,
                 history=state.get("history"),
                 checkpoint=state.get("path"),
                 run_id=found["run_id"],

@@ -29,6 +29,7 @@ import os
 import subprocess
 import sys
 import time
+import urllib.request
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from enum import StrEnum
@@ -61,10 +62,12 @@ PARENT_RUN_TAG = "mlflow.parentRunId"
 GIT_COMMIT_TAG = "mlflow.source.git.commit"
 SWEEP_DIR_TAG = "usv_rl.sweep_dir"
 CHECKPOINT_TAG = "usv_rl.checkpoint"  # a training run's checkpoint file, for resume=<run id>
+STALE_TAG = "usv_rl.stale_run"  # set when a resume finds its run RUNNING with nobody training
 END_STATUSES = ("FINISHED", "KILLED", "FAILED")
 DB_FILE_NAME = "mlflow.db"
 ARTIFACT_DIR_NAME = "mlartifacts"
 GIT_TIMEOUT_S = 5.0
+SERVER_TIMEOUT_S = 5.0
 
 
 class Backend(StrEnum):
@@ -155,11 +158,29 @@ def _store_lock(tracking_uri: str) -> Iterator[None]:
             fcntl.flock(lock_file, fcntl.LOCK_UN)
 
 
+def _check_server(tracking_uri: str) -> None:
+    """An http(s) store must answer its /health page within SERVER_TIMEOUT_S: one line, not
+    minutes of MLflow's retries, when nobody is there."""
+    if urlparse(tracking_uri).scheme not in ("http", "https"):
+        return
+    try:
+        with urllib.request.urlopen(
+            f"{tracking_uri.rstrip('/')}/health", timeout=SERVER_TIMEOUT_S
+        ) as answer:
+            answer.read()
+    except (OSError, ValueError) as err:
+        reason = getattr(err, "reason", err)
+        raise UsvConfigError(
+            f"logger.tracking_uri: no MLflow server answers at {tracking_uri} ({reason})"
+        ) from None
+
+
 def ensure_experiment(cfg: LoggerConfig | DictConfig) -> str:
     """Create store schema and experiment (pinned artifact root) if missing; return its id."""
     cfg = logger_config(cfg)
     mlflow = _import_mlflow()
     tracking_uri = resolve_tracking_uri(cfg)
+    _check_server(tracking_uri)
     with _store_lock(tracking_uri):
         client = _client(tracking_uri)
         experiment = client.get_experiment_by_name(cfg.experiment)
@@ -275,6 +296,10 @@ class TrackingLogger(Logger):
     def log_artifact(self, path: str | Path, artifact_path: str | None = None) -> None:
         """Attach a file or directory to the run."""
 
+    def last_step(self, key: str) -> int | None:
+        """The highest step at which metric ``key`` was logged (None: never, or not tracked)."""
+        return None
+
     def set_tags(self, tags: Mapping[str, Any]) -> None:
         """Set run tags (values are stringified)."""
 
@@ -366,10 +391,17 @@ class MLflowRunLogger(TrackingLogger):
             raise UsvConfigError(
                 f"logger run_id: no run {self._resume_run_id!r} in {self.tracking_uri}"
             ) from None
-        if run.info.status != "RUNNING":
-            self.mlflow_client.update_run(run.info.run_id, status="RUNNING")
+        if run.info.status == "RUNNING":  # no live process holds it (the caller's lock): stale
+            self.mlflow_client.set_terminated(run.info.run_id, status="KILLED")
+            tags[STALE_TAG] = "RUNNING without a live process when resumed; marked KILLED"
+        self.mlflow_client.update_run(run.info.run_id, status="RUNNING")
         self._log_tags(run.info.run_id, tags)
         return self.mlflow_client.get_run(run.info.run_id)
+
+    def last_step(self, key: str) -> int | None:
+        """The highest step at which metric ``key`` was logged in this run (None: never)."""
+        history = self.mlflow_client.get_metric_history(self.run_id, key)
+        return max((m.step for m in history), default=None)
 
     @property
     def run_id(self) -> str:

@@ -3,8 +3,14 @@
 Each iteration collects ``frames_per_batch`` frames from N boats, lets the agent learn from them
 and logs the episodes that finished; every ``budget.eval_every`` iterations a greedy check on the
 training map may stop training (``budget.stop_when_solved``). Checkpoints are written every
-``budget.checkpoint_every`` iterations, at the end, and on Ctrl-C / SIGTERM (the MLflow run is
-then marked KILLED). The run ends with the final greedy evaluation (``eval.json``) and pictures.
+``budget.checkpoint_every`` iterations, at the end, and on Ctrl-C / SIGTERM / SIGHUP (the MLflow
+run is then marked KILLED). The run ends with the final greedy evaluation (``eval.json``).
+
+Nothing is counted twice. A checkpoint counts only iterations whose learning finished; the
+metrics of the iterations since the last checkpoint go to MLflow together with the next one, so
+after a crash (even ``kill -9``) the MLflow run holds exactly the work its checkpoint holds, and
+a resume logs no step again. A lock on the run folder keeps a second process out of a run that
+is still training.
 """
 
 from __future__ import annotations
@@ -25,10 +31,11 @@ from tensordict import TensorDictBase
 from torchrl.collectors import Collector
 from tqdm.auto import tqdm
 
-from usv_rl.algos import Agent, make_agent
+from usv_rl.algos import Agent, make_agent, restore_agent
 from usv_rl.algos.common import whole_batches
-from usv_rl.checkpoint import CHECKPOINT_NAME, load_checkpoint, save_checkpoint
+from usv_rl.checkpoint import CHECKPOINT_NAME, RunFolderLock, load_checkpoint, save_checkpoint
 from usv_rl.env import make_env
+from usv_rl.errors import UsvConfigError
 from usv_rl.evaluation import (
     evaluate_agent_sets,
     greedy_check,
@@ -46,9 +53,18 @@ from usv_rl.tracking import (
     ui_command,
 )
 
-EPISODE_KEYS = ("episode_reward", "step_count", "path_length_m", "turns", "collisions", "success")
+EPISODE_KEYS = (
+    "episode_reward",
+    "step_count",
+    "path_length_m",
+    "turns",
+    "collisions",
+    "success",
+    "invalid_actions",
+)
 HISTORY_KEYS = ("episode_reward", "step_count", "success")  # per training episode, checkpointed
 RECENT_EPISODES = 100  # the window of train/success_rate_100 and train/return_100
+STOP_SIGNALS = (signal.SIGTERM, signal.SIGHUP)  # stop like Ctrl-C: checkpoint, run KILLED
 
 
 @dataclass
@@ -76,6 +92,9 @@ class Run:
     counters: dict[str, Any]
     history: dict[str, list[float]]
     bound_m: float | None  # the training map's exact shortest path (the path target)
+    locks: list[RunFolderLock]  # this run's folder, and the folder resumed from
+    logged_up_to: int | None  # the last step already in MLflow (a resumed run logs after it)
+    pending: list[tuple[dict[str, float], int]] = field(default_factory=list)
     started_s: float = field(default_factory=time.perf_counter)
     recent_success: deque = field(default_factory=lambda: deque(maxlen=RECENT_EPISODES))
     recent_return: deque = field(default_factory=lambda: deque(maxlen=RECENT_EPISODES))
@@ -84,8 +103,17 @@ class Run:
     def checkpoint_path(self) -> Path:
         return self.run_dir / CHECKPOINT_NAME
 
+    def log(self, metrics: dict[str, float], step: int) -> None:
+        """Queue metrics for MLflow; they are written with the next checkpoint."""
+        if self.logged_up_to is None or step > self.logged_up_to:
+            self.pending.append((metrics, step))
+
     def save(self) -> Path:
-        """Write the checkpoint: agent, counters, history, run id, config and overrides."""
+        """Write the queued metrics, then the checkpoint: agent, counters, history, run id,
+        config and overrides."""
+        for metrics, step in self.pending:
+            self.logger.log_metrics(metrics, step=step)
+        self.pending.clear()
         return save_checkpoint(
             self.checkpoint_path,
             agent=self.agent.state_dict(),
@@ -102,14 +130,15 @@ def train(cfg: Any, run_dir: str | Path, overrides: Sequence[str] = ()) -> Train
     overrides ``cfg`` was composed with (kept in the checkpoint for ``usv-evaluate``)."""
     run = set_up(cfg, Path(run_dir), list(overrides))
     budget, counters = cfg.budget, run.counters
-    previous = signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
+    previous = {sig: signal.signal(sig, _raise_keyboard_interrupt) for sig in STOP_SIGNALS}
     status = "FINISHED"
     try:
         tick = time.perf_counter()
         for batch in run.collector:
-            counters["iteration"] += 1
-            counters["frames"] += batch.numel()
-            losses = run.agent.learn(batch, counters["frames"])
+            frames = counters["frames"] + batch.numel()
+            losses = run.agent.learn(batch, frames)
+            counters["iteration"] += 1  # counted once its learning has finished
+            counters["frames"] = frames
             finished = record_episodes(run, batch)
             elapsed, tick = time.perf_counter() - tick, time.perf_counter()
             log_iteration(run, batch, losses, finished, elapsed)
@@ -136,8 +165,11 @@ def train(cfg: Any, run_dir: str | Path, overrides: Sequence[str] = ()) -> Train
         raise
     finally:
         run.bar.close()
-        signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
         run.logger.end(status)
+        for lock in run.locks:
+            lock.release()
 
 
 def set_up(cfg: Any, run_dir: Path, overrides: list[str]) -> Run:
@@ -148,16 +180,22 @@ def set_up(cfg: Any, run_dir: Path, overrides: list[str]) -> Run:
     torch.manual_seed(cfg.seed)
     np.random.seed(cfg.seed)
     run_dir = run_dir.resolve()
-    run_dir.mkdir(parents=True, exist_ok=True)
     overrides = [arg for arg in overrides if not arg.startswith("resume=")]
-    state = load_checkpoint(find_checkpoint(cfg.resume, cfg.logger)) if cfg.resume else None
+    locks = [RunFolderLock(run_dir)]
+    locks[0].acquire("hydra.run.dir")
+    try:
+        state = claim(cfg, run_dir, locks)
+    except BaseException:
+        for lock in locks:
+            lock.release()
+        raise
 
     env = make_env(cfg, batch_size=cfg.algo.num_envs, seed=cfg.seed)
     agent = make_agent(cfg.algo, env)
     counters: dict[str, Any] = {"iteration": 0, "frames": 0, "episodes": 0}
     history: dict[str, list[float]] = {key: [] for key in HISTORY_KEYS}
     if state is not None:
-        agent.load_state_dict(state["agent"])
+        restore_agent(agent, state["agent"], cfg.resume)
         counters.update(state["counters"])
         history = state["history"]
         torch.set_rng_state(state["torch_rng"])
@@ -174,6 +212,7 @@ def set_up(cfg: Any, run_dir: Path, overrides: list[str]) -> Run:
         logger.log_hparams(OmegaConf.to_container(cfg, resolve=True, enum_to_str=True))
     else:  # MLflow params are immutable: the run keeps its first config, the resume is a tag
         logger.set_tags({"usv_rl.resumed_with": " ".join(overrides) or "(no overrides)"})
+    logged_up_to = logger.last_step("frames") if state is not None else None
     config_path = run_dir / "config.yaml"
     config_path.write_text(OmegaConf.to_yaml(cfg, resolve=True))
     logger.log_artifact(config_path)
@@ -185,7 +224,31 @@ def set_up(cfg: Any, run_dir: Path, overrides: list[str]) -> Run:
     logger.set_tags({CHECKPOINT_TAG: str(run_dir / CHECKPOINT_NAME)})  # resume=<run id>
     bar = tqdm(total=total_frames, initial=counters["frames"], unit="frame", smoothing=0.1)
     bound_m = training_map_bound_m(cfg) if budget.eval_every else None
-    return Run(cfg, run_dir, overrides, agent, collector, logger, bar, counters, history, bound_m)
+    return Run(
+        cfg, run_dir, overrides, agent, collector, logger, bar, counters, history, bound_m,
+        locks, logged_up_to,
+    )  # fmt: skip
+
+
+def claim(cfg: Any, run_dir: Path, locks: list[RunFolderLock]) -> dict[str, Any] | None:
+    """The checkpoint to resume (None for a new run), after locking the folder it is in; a
+    folder that holds another run's checkpoint is refused."""
+    state, source = None, None
+    if cfg.resume:
+        source = find_checkpoint(cfg.resume, cfg.logger).resolve()
+        if source.parent != run_dir:
+            locks.append(RunFolderLock(source.parent))
+            locks[-1].acquire("resume")
+        state = load_checkpoint(source)
+    here = run_dir / CHECKPOINT_NAME
+    if here.is_file() and here != source:
+        other = load_checkpoint(here).get("run_id")
+        if state is None or other != state["run_id"]:
+            raise UsvConfigError(
+                f"hydra.run.dir: {str(run_dir)!r} holds the checkpoint of run {other}; train in"
+                f" another folder, or resume={here}"
+            )
+    return state
 
 
 def episode_metrics(batch: TensorDictBase) -> dict[str, list[float]]:
@@ -231,7 +294,7 @@ def log_iteration(
         metrics["train/success_rate_100"] = float(np.mean(run.recent_success))
         metrics["train/return_100"] = float(np.mean(run.recent_return))
     if run.logger.should_log(run.counters["iteration"]):
-        run.logger.log_metrics(metrics, step=frames)
+        run.log(metrics, frames)
     run.bar.update(batch.numel())
     run.bar.set_postfix(
         episodes=run.counters["episodes"],
@@ -246,13 +309,12 @@ def check_greedy(run: Run) -> bool:
     frames = run.counters["frames"]
     record = greedy_check(run.cfg, run.agent.greedy_policy, run.cfg.algo.name)
     run.bar.write(greedy_line(record, frames))
-    numbers = {f"greedy/{k}": v for k, v in record.items() if isinstance(v, int | float)}
-    run.logger.log_metrics(numbers, step=frames)
+    run.log({f"greedy/{k}": v for k, v in record.items() if isinstance(v, int | float)}, frames)
     if "solved_at_frames" in run.counters or not is_solved(record, run.cfg.budget, run.bound_m):
         return False
     run.counters["solved_at_frames"] = frames
     run.counters["solved_at_s"] = round(time.perf_counter() - run.started_s, 1)
-    run.logger.log_metrics({"solved_at_frames": frames}, step=frames)
+    run.log({"solved_at_frames": frames}, frames)
     return True
 
 

@@ -7,6 +7,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any, Protocol
 
 from tensordict import TensorDictBase
@@ -48,6 +49,18 @@ class Agent(Protocol):
 
     def load_state_dict(self, state: Mapping[str, Any]) -> None:
         """Restore :meth:`state_dict`."""
+
+
+def restore_agent(agent: Agent, state: Mapping[str, Any], source: str | Path) -> None:
+    """Load a checkpoint's agent state; one that does not fit (another algorithm, other network
+    or observation sizes) is one UsvConfigError line naming the checkpoint."""
+    try:
+        agent.load_state_dict(state)
+    except (RuntimeError, KeyError, ValueError) as err:
+        detail = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        raise UsvConfigError(
+            f"checkpoint: {str(source)!r} holds an agent that does not fit this config ({detail})"
+        ) from None
 
 
 def make_agent(cfg_algo: Any, env: EnvBase) -> Agent:

@@ -43,7 +43,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.modules import ProbabilisticActor, TanhNormal, ValueOperator
 from torchrl.objectives import A2CLoss, ValueEstimators
 
-from usv_rl.algos import common
+import usv_rl.algos.common as common
 from usv_rl.errors import UsvConfigError
 from usv_rl.fields import check_fields, ranged
 

@@ -54,7 +54,7 @@ from torchrl.envs import EnvBase, MultiStepTransform
 from torchrl.modules import OrnsteinUhlenbeckProcessModule, TanhModule, ValueOperator
 from torchrl.objectives import DDPGLoss, SoftUpdate, ValueEstimators
 
-from usv_rl.algos import common
+import usv_rl.algos.common as common
 from usv_rl.errors import UsvConfigError
 from usv_rl.fields import check_fields, ranged
 

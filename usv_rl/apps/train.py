@@ -11,15 +11,19 @@ from __future__ import annotations
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
-from usv_rl.config import hydra_app
+from usv_rl.config import hydra_app, resume_config
 from usv_rl.training import summary, train
 
 
 @hydra_app("config")
 def cli(cfg: DictConfig) -> None:
-    """Train in Hydra's run folder, then print where the run went and how it did."""
+    """Train in Hydra's run folder (a resume: with the checkpoint's config), then print where
+    the run went and how it did."""
     hydra_cfg = HydraConfig.get()
-    result = train(cfg, hydra_cfg.runtime.output_dir, hydra_cfg.overrides.task)
+    overrides = list(hydra_cfg.overrides.task)
+    if cfg.resume:
+        cfg, overrides = resume_config(cfg, overrides)
+    result = train(cfg, hydra_cfg.runtime.output_dir, overrides)
     print(summary(result, cfg.logger))
 
 

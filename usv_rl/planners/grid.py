@@ -42,7 +42,7 @@ class GridGraph:
     clearance: float
 
 
-def grid_graph(m: Map, clearance: float = 1.0) -> GridGraph:
+def grid_graph(m: Map, clearance: float) -> GridGraph:
     """Occupancy grid plus its move graph, built with vectorised numpy (CSR, no sorting)."""
     free = ~occupancy_grid(m, clearance)
     width, height = free.shape
@@ -135,7 +135,7 @@ def _first_limit(m: Map, clearance: float, h_start: float) -> float:
     return max(FIRST_LIMIT_CELLS, octile - h_start + BEND_SLACK_CELLS * len(path))
 
 
-def astar_cells(m: Map, clearance: float = 1.0, *, graph: GridGraph | None = None) -> np.ndarray:
+def astar_cells(m: Map, clearance: float, *, graph: GridGraph | None = None) -> np.ndarray:
     """Optimal 8-connected cell path [K, 2] int (start cell .. goal cell).
 
     Runs A* with the octile heuristic h as what it is equivalent to: Dijkstra (scipy, compiled)
@@ -198,7 +198,7 @@ def _with_endpoints(m: Map, points: np.ndarray) -> np.ndarray:
 
 def astar(
     m: Map,
-    clearance: float = 1.0,
+    clearance: float,
     *,
     graph: GridGraph | None = None,
     return_cells: bool = False,
@@ -214,7 +214,7 @@ def astar(
     return waypoints
 
 
-def grid_path_length(m: Map, clearance: float = 1.0, *, graph: GridGraph | None = None) -> float:
+def grid_path_length(m: Map, clearance: float, *, graph: GridGraph | None = None) -> float:
     """Exact octile length (cells) of the optimal cell path, centre of start to goal cell."""
     cells = astar_cells(m, clearance, graph=graph)
     steps = np.abs(np.diff(cells, axis=0)).sum(axis=1)
@@ -248,7 +248,7 @@ def _slab(
     return max(t_in, min(t_a, t_b)), min(t_out, max(t_a, t_b))
 
 
-def theta_star(m: Map, clearance: float = 1.0, *, graph: GridGraph | None = None) -> np.ndarray:
+def theta_star(m: Map, clearance: float, *, graph: GridGraph | None = None) -> np.ndarray:
     """Any-angle path [K, 2] by Lazy Theta* (Nash, Koenig & Tovey 2010) on the grid's moves.
 
     Vertices are free cell centres (the start/goal cells sit at the exact start/goal points).

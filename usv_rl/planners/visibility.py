@@ -126,7 +126,7 @@ def _graph_nodes(m: Map, rects: np.ndarray) -> np.ndarray:
     return nodes[np.union1d(first, [0, 1])]
 
 
-def visibility_graph(m: Map, clearance: float = 1.0) -> tuple[np.ndarray, scipy.sparse.csr_matrix]:
+def visibility_graph(m: Map, clearance: float) -> tuple[np.ndarray, scipy.sparse.csr_matrix]:
     """Nodes [V, 2] (start, goal, free corners) and the symmetric graph of clear edges."""
     rects = inflated_obstacles(m, clearance)
     nodes = _graph_nodes(m, rects)
@@ -138,7 +138,7 @@ def visibility_graph(m: Map, clearance: float = 1.0) -> tuple[np.ndarray, scipy.
     return nodes, graph
 
 
-def shortest_path(m: Map, clearance: float = 1.0) -> np.ndarray:
+def shortest_path(m: Map, clearance: float) -> np.ndarray:
     """Exact shortest start-goal path [K, 2] (cells) avoiding the inflated rectangle interiors."""
     rects = inflated_obstacles(m, clearance)
     start = np.asarray(m.start, dtype=np.float64)
