@@ -85,3 +85,20 @@ def test_table4_sweeps_two_rewards(monkeypatch, tmp_path):
     rewards = [table["astar"]["avg_reward"]["mean"] for table in tables]
     assert rewards[0] != rewards[1]  # the same A* path, scored under two rewards
     assert tables[0]["astar"]["path_length_m"] == tables[1]["astar"]["path_length_m"]
+
+
+def test_table4_moves_a_seed_folder_of_another_run_aside(monkeypatch, tmp_path):
+    """An interrupted or other-config seed folder is kept beside the new run, not refused."""
+    from usv_rl.apps.table4 import one_run
+    from usv_rl.config import compose
+
+    out = tmp_path / "out"
+    job = compose(["preset=quick", "methods=[astar]", "logger=none", f"out_dir={out}"], "table4")
+    seed_dir = out / "astar" / "seed0"
+    seed_dir.mkdir(parents=True)
+    (seed_dir / "checkpoint.pt").write_bytes(b"an interrupted run")
+    monkeypatch.chdir(tmp_path)
+    run = one_run("astar", job, seed_dir, [])
+    (aside,) = (out / "astar").glob("seed0.replaced-*")
+    assert (aside / "checkpoint.pt").read_bytes() == b"an interrupted run"
+    assert run["method"] == "astar" and (seed_dir / "table4_run.json").is_file()

@@ -139,25 +139,26 @@ def test_kill_9_then_resume_logs_no_step_twice_and_a_live_run_is_not_resumed(
             break
         time.sleep(0.5)
     resume = [f"resume={checkpoint}", f"logger.store_dir={store}"]
+    in_use = f"is in use by a training that is still running (process {proc.pid})"
     assert run_in_process(monkeypatch, tmp_path, "train", *resume) == 2  # it is still training
-    assert f"is in use by a training that is still running (process {proc.pid})" in (
-        one_error_line(capsys)
-    )
+    assert in_use in one_error_line(capsys)
+    beside = ["algo=a2c_smoke", "logger=none", f"hydra.run.dir={run_dir}"]
+    assert run_in_process(monkeypatch, tmp_path, "train", *beside) == 2  # its folder is taken
+    assert in_use in one_error_line(capsys)
+    assert (run_dir / "config.yaml").is_file()  # and the refused run left it as it was
     proc.send_signal(signal.SIGKILL)
     proc.wait(timeout=60)
     client, run = only_run(store)
     assert run.info.status == "RUNNING"  # nobody could end it
     frames = torch.load(checkpoint, weights_only=False)["counters"]["frames"]
     logged = [m.step for m in client.get_metric_history(run.info.run_id, "frames")]
-    # MLflow holds the checkpoint's work: metrics go out just before each checkpoint, so a kill
-    # between the two leaves at most the next checkpoint's 2 batches more
-    assert max(logged) in (frames, frames + 2 * 256)
+    assert max(logged) <= frames  # metrics go out after the checkpoint that holds them
     more = [*resume, f"budget.total_frames={frames + 512}", f"hydra.run.dir={tmp_path / 'b'}"]
     assert run_in_process(monkeypatch, tmp_path, "train", *more) == 0
     run = client.get_run(run.info.run_id)
     assert run.info.status == "FINISHED" and STALE_TAG in run.data.tags
     steps = [m.step for m in client.get_metric_history(run.info.run_id, "frames")]
-    assert len(steps) == len(set(steps)) and max(steps) == frames + 512
+    assert steps == list(range(256, frames + 512 + 1, 256))  # each step once, none missing
 
 
 @pytest.mark.parametrize("stop", ["SIGINT", "SIGTERM", "SIGHUP"])
@@ -451,3 +452,54 @@ def test_the_notebooks_headless_command_is_installed():
 def test_a_run_folder_holds_no_empty_log(harbor_a2c):
     _, run_dir = harbor_a2c
     assert not [p for p in run_dir.rglob("*.log") if p.stat().st_size == 0]
+
+
+def test_one_run_resumed_from_two_folders_at_once_is_refused(
+    harbor_a2c, tmp_path, monkeypatch, capsys
+):
+    """A copy of the checkpoint in another folder is still that MLflow run: while one process
+    holds the run (its lock beside the store), a resume from the copy is refused."""
+    from usv_rl.checkpoint import RunLock
+    from usv_rl.tracking import LoggerConfig, run_lock_path
+
+    store, run_dir = harbor_a2c
+    copy = tmp_path / "copy"
+    copy.mkdir()
+    shutil.copy(run_dir / "checkpoint.pt", copy / "checkpoint.pt")
+    run_id = torch.load(copy / "checkpoint.pt", weights_only=False)["run_id"]
+    held = RunLock(run_lock_path(LoggerConfig(store_dir=str(store)), run_id))
+    held.acquire("test")
+    try:
+        args = [f"resume={copy / 'checkpoint.pt'}", f"logger.store_dir={store}"]
+        assert run_in_process(monkeypatch, tmp_path, "train", *args) == 2
+    finally:
+        held.release()
+    assert f"resume: MLflow run {run_id} is in use by a training" in one_error_line(capsys)
+
+
+@pytest.mark.parametrize(("status", "answers"), [(200, True), (401, True), (404, False)])
+def test_the_server_check_knows_a_server_that_wants_credentials(status, answers):
+    import http.server
+    import threading
+
+    from usv_rl.tracking import _check_server
+
+    class Health(http.server.BaseHTTPRequestHandler):
+        def do_GET(self):  # noqa: N802 (http.server's name)
+            self.send_response(status)
+            self.end_headers()
+
+        def log_message(self, *args):
+            pass
+
+    server = http.server.HTTPServer(("127.0.0.1", 0), Health)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    try:
+        uri = f"http://127.0.0.1:{server.server_port}"
+        if answers:
+            _check_server(uri)
+        else:
+            with pytest.raises(UsvConfigError, match="answers, but not as an MLflow server"):
+                _check_server(uri)
+    finally:
+        server.shutdown()

@@ -46,20 +46,26 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
     return state
 
 
-class RunFolderLock:
-    """An exclusive lock on a run folder, held while a process trains in it or resumes from it.
+class RunLock:
+    """An exclusive lock, held while a process trains a run or resumes it: one file per run
+    folder (``run.lock`` in it) and one per MLflow run of a local store.
 
-    The lock is ``run.lock`` in the folder (an ``fcntl`` lock, so the system frees it when the
-    process dies, even by ``kill -9``); the file names the holder's process id.
+    An ``fcntl`` lock, so the system frees it when the process dies, even by ``kill -9``; the
+    file names the holder's process id.
     """
 
-    def __init__(self, folder: str | Path) -> None:
-        self.path = Path(folder) / LOCK_NAME
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
         self._file: Any = None
 
-    def acquire(self, where: str) -> None:
-        """Take the lock, or raise one line naming ``where`` (the setting that chose the folder)
-        and the process that holds it."""
+    @classmethod
+    def of_folder(cls, folder: str | Path) -> RunLock:
+        """The lock of a run folder."""
+        return cls(Path(folder) / LOCK_NAME)
+
+    def acquire(self, where: str, what: str | None = None) -> None:
+        """Take the lock, or raise one line naming ``where`` (the setting that chose it),
+        ``what`` is locked (default: the folder) and the process that holds it."""
         self.path.parent.mkdir(parents=True, exist_ok=True)
         handle = open(self.path, "a+")  # noqa: SIM115 (held until release)
         try:
@@ -69,14 +75,26 @@ class RunFolderLock:
             holder = handle.read().strip() or "another process"
             handle.close()
             raise UsvConfigError(
-                f"{where}: {str(self.path.parent)!r} is in use by a training that is still"
-                f" running ({holder}); stop it first"
+                f"{where}: {what or repr(str(self.path.parent))} is in use by a training that is"
+                f" still running ({holder}); stop it first"
             ) from None
         handle.seek(0)
         handle.truncate()
         handle.write(f"process {os.getpid()}")
         handle.flush()
         self._file = handle
+
+    def held_elsewhere(self) -> bool:
+        """True when another process holds the lock now."""
+        if self._file is not None or not self.path.is_file():
+            return False
+        with open(self.path) as handle:
+            try:
+                fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                return True
+            fcntl.flock(handle, fcntl.LOCK_UN)
+        return False
 
     def release(self) -> None:
         """Let go of the lock (idempotent)."""

@@ -37,7 +37,7 @@ from usv_rl.algos import ALGORITHMS
 from usv_rl.algos.a2c import A2CConfig
 from usv_rl.algos.ddpg import DDPGConfig
 from usv_rl.budget import BudgetConfig
-from usv_rl.checkpoint import LOCK_NAME, load_checkpoint
+from usv_rl.checkpoint import LOCK_NAME, RunLock, load_checkpoint
 from usv_rl.env import EnvConfig
 from usv_rl.errors import UsvConfigError
 from usv_rl.fields import as_schema, check_fields, ranged, user_error
@@ -170,16 +170,20 @@ def _apply(
 ) -> tuple[DictConfig, list[tuple[str, str]]]:
     """``with_overrides``, and (override, dotted key) of every key each override set."""
     cfg = read_saved_config(saved)
-    composed = compose(overrides, config_name, validate=False)
-    parsed = OverridesParser.create().parse_overrides(list(overrides))
+    try:
+        parsed = OverridesParser.create().parse_overrides(list(overrides))
+    except HydraException as err:
+        raise user_error(err) from None
+    for o in parsed:
+        if o.is_delete():
+            raise UsvConfigError(f"{o.key_or_group}: {o.input_line!r} cannot delete a setting")
+    composed = OmegaConf.to_container(compose(overrides, config_name, validate=False))
     groups = [o for o in parsed if (CONF_DIR / o.key_or_group).is_dir()]
     touched = [(o.input_line, key) for o in groups for key in _group_keys(o)]  # groups first,
     touched += [(o.input_line, o.key_or_group) for o in parsed if o not in groups]  # as Hydra
-    for arg, key in touched:
-        if arg.lstrip().startswith("~"):
-            raise UsvConfigError(f"{key}: {arg!r} cannot delete a setting of a saved run")
-        if key.split(".")[0] in cfg:
-            OmegaConf.update(cfg, key, OmegaConf.select(composed, key), merge=False)
+    for _, key in touched:
+        if key.split(".")[0] in cfg:  # the value as written: interpolations resolve in cfg
+            OmegaConf.update(cfg, key, _raw(composed, key), merge=False)
     known = {f.name for f in dataclasses.fields(Config)}
     try:
         checked = OmegaConf.merge(
@@ -190,6 +194,13 @@ def _apply(
         raise user_error(err) from None
     as_schema(checked.algo, ALGORITHMS[checked.algo.name][0], "algo")
     return checked, touched
+
+
+def _raw(container: Mapping[str, Any], dotted: str) -> Any:
+    """The unresolved value at a dotted key of a plain container."""
+    for key in dotted.split("."):
+        container = container[key]
+    return container
 
 
 def _group_keys(override: Any) -> list[str]:
@@ -244,6 +255,8 @@ def _remove_if_unused(run_dir: Path) -> None:
     else but bookkeeping (empty logs, the run lock), so that a run refused for a user error
     leaves no folder behind; a folder without ``.hydra/`` is the user's and is kept."""
     if not (run_dir / ".hydra").is_dir() or run_dir.resolve() == Path.cwd().resolve():
+        return
+    if RunLock.of_folder(run_dir).held_elsewhere():  # another run's folder, in use
         return
     for path in run_dir.rglob("*"):
         if path.is_symlink():

@@ -261,13 +261,14 @@ class USVEnv(EnvBase):
             action = action.reshape(-1)
             if action.is_floating_point():
                 invalid = ~torch.isfinite(action)
+                action = torch.where(invalid, DISCRETE5_STEER.index(0.0), action)
             else:
                 invalid = torch.zeros_like(action, dtype=torch.bool)
-            index = torch.where(invalid, DISCRETE5_STEER.index(0.0), action).long()
-            outside = (index < 0) | (index >= len(DISCRETE5_STEER))
+            index = action.long()
+            outside = (index < 0) | (index >= len(DISCRETE5_STEER)) | (index != action)
             if bool(outside.any()):
                 raise ValueError(
-                    f"action: {index[outside].tolist()} not in 0..{len(DISCRETE5_STEER) - 1}"
+                    f"action: {action[outside].tolist()} not in 0..{len(DISCRETE5_STEER) - 1}"
                     " (env.action_space=discrete5 takes the index of a steering command)"
                 )
             return self._discrete_steer[index], None, invalid

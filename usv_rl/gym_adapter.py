@@ -63,7 +63,7 @@ class USVGymEnv(gym.Env):
 
     def step(self, action):
         if self.cfg.env.action_space == ActionSpace.discrete5:
-            action_t = torch.as_tensor([int(action)], dtype=torch.int64)
+            action_t = torch.as_tensor(np.asarray(action).reshape(1))  # NaN stays a float
         else:
             action_t = torch.as_tensor(np.asarray(action, np.float32).reshape(1, 2))
         self._td["action"] = action_t

@@ -29,6 +29,7 @@ import os
 import subprocess
 import sys
 import time
+import urllib.error
 import urllib.request
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
@@ -168,6 +169,13 @@ def _check_server(tracking_uri: str) -> None:
             f"{tracking_uri.rstrip('/')}/health", timeout=SERVER_TIMEOUT_S
         ) as answer:
             answer.read()
+    except urllib.error.HTTPError as err:
+        if err.code in (401, 403):  # a server that wants credentials: MLflow will bring them
+            return
+        raise UsvConfigError(
+            f"logger.tracking_uri: {tracking_uri} answers, but not as an MLflow server"
+            f" (HTTP {err.code} for /health)"
+        ) from None
     except (OSError, ValueError) as err:
         reason = getattr(err, "reason", err)
         raise UsvConfigError(
@@ -614,6 +622,15 @@ def checkpoint_path_of_run(cfg: LoggerConfig | DictConfig, run_id: str) -> str |
     except Exception:  # unknown id, or not an MLflow run id at all
         return None
     return run.data.tags.get(CHECKPOINT_TAG)
+
+
+def run_lock_path(cfg: LoggerConfig | DictConfig, run_id: str | None) -> Path | None:
+    """Where the lock of an MLflow run lives: beside a local (SQLite) store; None for a server
+    (runs on other machines are not seen) or no run."""
+    uri = resolve_tracking_uri(cfg)
+    if run_id is None or not uri.startswith("sqlite:///"):
+        return None
+    return Path(uri.removeprefix("sqlite:///")).parent / "locks" / f"{run_id}.lock"
 
 
 def find_checkpoint(resume: str, cfg: LoggerConfig | DictConfig) -> Path:

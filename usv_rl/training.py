@@ -15,6 +15,7 @@ is still training.
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 import time
@@ -33,7 +34,7 @@ from tqdm.auto import tqdm
 
 from usv_rl.algos import Agent, make_agent, restore_agent
 from usv_rl.algos.common import whole_batches
-from usv_rl.checkpoint import CHECKPOINT_NAME, RunFolderLock, load_checkpoint, save_checkpoint
+from usv_rl.checkpoint import CHECKPOINT_NAME, RunLock, load_checkpoint, save_checkpoint
 from usv_rl.env import make_env
 from usv_rl.errors import UsvConfigError
 from usv_rl.evaluation import (
@@ -50,6 +51,7 @@ from usv_rl.tracking import (
     TrackingLogger,
     find_checkpoint,
     make_logger,
+    run_lock_path,
     ui_command,
 )
 
@@ -92,28 +94,35 @@ class Run:
     counters: dict[str, Any]
     history: dict[str, list[float]]
     bound_m: float | None  # the training map's exact shortest path (the path target)
-    locks: list[RunFolderLock]  # this run's folder, and the folder resumed from
-    logged_up_to: int | None  # the last step already in MLflow (a resumed run logs after it)
+    locks: list[RunLock]  # this run's folder, the folder resumed from, the MLflow run
+    resumed: bool  # a resumed run logs no (metric, step) MLflow already has
     pending: list[tuple[dict[str, float], int]] = field(default_factory=list)
     started_s: float = field(default_factory=time.perf_counter)
     recent_success: deque = field(default_factory=lambda: deque(maxlen=RECENT_EPISODES))
     recent_return: deque = field(default_factory=lambda: deque(maxlen=RECENT_EPISODES))
+    last_logged: dict[str, int] = field(default_factory=dict)  # metric -> step (resumed runs)
 
     @property
     def checkpoint_path(self) -> Path:
         return self.run_dir / CHECKPOINT_NAME
 
     def log(self, metrics: dict[str, float], step: int) -> None:
-        """Queue metrics for MLflow; they are written with the next checkpoint."""
-        if self.logged_up_to is None or step > self.logged_up_to:
+        """Queue metrics for MLflow; they go out after the next checkpoint, which holds them
+        until then."""
+        if self.resumed:
+            metrics = {k: v for k, v in metrics.items() if step > self._last_step(k)}
+        if metrics:
             self.pending.append((metrics, step))
 
-    def save(self) -> Path:
-        """Write the queued metrics, then the checkpoint: agent, counters, history, run id,
-        config and overrides."""
-        for metrics, step in self.pending:
-            self.logger.log_metrics(metrics, step=step)
-        self.pending.clear()
+    def _last_step(self, key: str) -> int:
+        if key not in self.last_logged:
+            last = self.logger.last_step(key)
+            self.last_logged[key] = -1 if last is None else last
+        return self.last_logged[key]
+
+    def write_checkpoint(self) -> Path:
+        """The checkpoint: agent, counters, history, run id, config, overrides, and the metrics
+        MLflow has not taken yet."""
         return save_checkpoint(
             self.checkpoint_path,
             agent=self.agent.state_dict(),
@@ -122,7 +131,29 @@ class Run:
             run_id=self.logger.run_id,
             config=OmegaConf.to_container(self.cfg, resolve=True, enum_to_str=True),
             overrides=self.overrides,
+            pending_metrics=self.pending,
         )
+
+    def flush(self) -> None:
+        """Hand the queued metrics to MLflow, oldest first, each dropped once taken."""
+        while self.pending:
+            metrics, step = self.pending[0]
+            self.logger.log_metrics(metrics, step=step)
+            self.pending.pop(0)
+
+    def save(self) -> Path:
+        """Write the checkpoint, then the metrics it holds to MLflow."""
+        path = self.write_checkpoint()
+        self.flush()
+        return path
+
+    def release(self, status: str) -> None:
+        """End the MLflow run with ``status`` and let go of the locks."""
+        try:
+            self.logger.end(status)
+        finally:
+            for lock in self.locks:
+                lock.release()
 
 
 def train(cfg: Any, run_dir: str | Path, overrides: Sequence[str] = ()) -> TrainResult:
@@ -130,9 +161,10 @@ def train(cfg: Any, run_dir: str | Path, overrides: Sequence[str] = ()) -> Train
     overrides ``cfg`` was composed with (kept in the checkpoint for ``usv-evaluate``)."""
     run = set_up(cfg, Path(run_dir), list(overrides))
     budget, counters = cfg.budget, run.counters
-    previous = {sig: signal.signal(sig, _raise_keyboard_interrupt) for sig in STOP_SIGNALS}
+    previous: dict[int, Any] = {}
     status = "FINISHED"
     try:
+        previous = {sig: signal.signal(sig, _raise_keyboard_interrupt) for sig in STOP_SIGNALS}
         tick = time.perf_counter()
         for batch in run.collector:
             frames = counters["frames"] + batch.numel()
@@ -154,26 +186,29 @@ def train(cfg: Any, run_dir: str | Path, overrides: Sequence[str] = ()) -> Train
         return finish(run)
     except KeyboardInterrupt:
         status = "KILLED"
-        path = run.save()
-        run.logger.log_artifact(path)
+        path = run.write_checkpoint()
+        try:
+            run.flush()
+            run.logger.log_artifact(path)
+        except Exception as err:  # MLflow gone: the checkpoint keeps the metrics for a resume
+            print(f"MLflow did not take the last metrics ({err}); the checkpoint holds them")
         run.bar.close()
         print(f"interrupted: checkpoint saved to {path}; resume={path}", file=sys.stderr)
         raise SystemExit(130) from None
     except Exception:
         status = "FAILED"
-        run.save()
+        run.write_checkpoint()  # MLflow may be what failed: no flush
         raise
     finally:
         run.bar.close()
         for sig, handler in previous.items():
             signal.signal(sig, handler)
-        run.logger.end(status)
-        for lock in run.locks:
-            lock.release()
+        run.release(status)
 
 
 def set_up(cfg: Any, run_dir: Path, overrides: list[str]) -> Run:
-    """Seeds, env, agent (restored when ``cfg.resume``), MLflow run, config.yaml, collector."""
+    """Seeds, locks, env, agent (restored when ``cfg.resume``), MLflow run, config.yaml,
+    collector. Whatever fails on the way releases what was taken."""
     budget = cfg.budget
     if budget.threads:
         torch.set_num_threads(budget.threads)
@@ -181,65 +216,79 @@ def set_up(cfg: Any, run_dir: Path, overrides: list[str]) -> Run:
     np.random.seed(cfg.seed)
     run_dir = run_dir.resolve()
     overrides = [arg for arg in overrides if not arg.startswith("resume=")]
-    locks = [RunFolderLock(run_dir)]
-    locks[0].acquire("hydra.run.dir")
+    locks: list[RunLock] = []
+    logger = None
     try:
         state = claim(cfg, run_dir, locks)
+        env = make_env(cfg, batch_size=cfg.algo.num_envs, seed=cfg.seed)
+        agent = make_agent(cfg.algo, env)
+        counters: dict[str, Any] = {"iteration": 0, "frames": 0, "episodes": 0}
+        history: dict[str, list[float]] = {key: [] for key in HISTORY_KEYS}
+        if state is not None:
+            restore_agent(agent, state["agent"], cfg.resume)
+            counters.update(state["counters"])
+            history = state["history"]
+            torch.set_rng_state(state["torch_rng"])
+
+        tags = {
+            "algorithm": cfg.algo.name,
+            "map": cfg.map.name or str(cfg.map.source),
+            "seed": str(cfg.seed),
+            "reward": cfg.reward.name,
+            "dynamics": str(cfg.env.dynamics),
+        }
+        logger = make_logger(cfg.logger, run_id=state["run_id"] if state else None, tags=tags)
+        if state is None:
+            lock = run_lock_path(cfg.logger, logger.run_id)
+            if lock is not None:  # so that resume=<this run> waits until it ends
+                locks.append(RunLock(lock))
+                locks[-1].acquire("resume", f"MLflow run {logger.run_id}")
+            logger.log_hparams(OmegaConf.to_container(cfg, resolve=True, enum_to_str=True))
+        else:  # MLflow params are immutable: the run keeps its first config, the resume a tag
+            logger.set_tags({"usv_rl.resumed_with": " ".join(overrides) or "(no overrides)"})
+        config_path = run_dir / "config.yaml"
+        config_path.write_text(OmegaConf.to_yaml(cfg, resolve=True))
+        logger.log_artifact(config_path)
+
+        total_frames = whole_batches(budget.total_frames, cfg.algo.frames_per_batch)
+        collector = agent.make_collector(
+            env, total_frames=max(total_frames - counters["frames"], 0), warmup=state is None
+        )
+        logger.set_tags({CHECKPOINT_TAG: str(run_dir / CHECKPOINT_NAME)})  # resume=<run id>
+        bar = tqdm(total=total_frames, initial=counters["frames"], unit="frame", smoothing=0.1)
+        bound_m = training_map_bound_m(cfg) if budget.eval_every else None
     except BaseException:
+        if logger is not None:
+            logger.end("FAILED")
         for lock in locks:
             lock.release()
         raise
-
-    env = make_env(cfg, batch_size=cfg.algo.num_envs, seed=cfg.seed)
-    agent = make_agent(cfg.algo, env)
-    counters: dict[str, Any] = {"iteration": 0, "frames": 0, "episodes": 0}
-    history: dict[str, list[float]] = {key: [] for key in HISTORY_KEYS}
-    if state is not None:
-        restore_agent(agent, state["agent"], cfg.resume)
-        counters.update(state["counters"])
-        history = state["history"]
-        torch.set_rng_state(state["torch_rng"])
-
-    tags = {
-        "algorithm": cfg.algo.name,
-        "map": cfg.map.name or str(cfg.map.source),
-        "seed": str(cfg.seed),
-        "reward": cfg.reward.name,
-        "dynamics": str(cfg.env.dynamics),
-    }
-    logger = make_logger(cfg.logger, run_id=state["run_id"] if state else None, tags=tags)
-    if state is None:
-        logger.log_hparams(OmegaConf.to_container(cfg, resolve=True, enum_to_str=True))
-    else:  # MLflow params are immutable: the run keeps its first config, the resume is a tag
-        logger.set_tags({"usv_rl.resumed_with": " ".join(overrides) or "(no overrides)"})
-    logged_up_to = logger.last_step("frames") if state is not None else None
-    config_path = run_dir / "config.yaml"
-    config_path.write_text(OmegaConf.to_yaml(cfg, resolve=True))
-    logger.log_artifact(config_path)
-
-    total_frames = whole_batches(budget.total_frames, cfg.algo.frames_per_batch)
-    collector = agent.make_collector(
-        env, total_frames=max(total_frames - counters["frames"], 0), warmup=state is None
-    )
-    logger.set_tags({CHECKPOINT_TAG: str(run_dir / CHECKPOINT_NAME)})  # resume=<run id>
-    bar = tqdm(total=total_frames, initial=counters["frames"], unit="frame", smoothing=0.1)
-    bound_m = training_map_bound_m(cfg) if budget.eval_every else None
-    return Run(
+    run = Run(
         cfg, run_dir, overrides, agent, collector, logger, bar, counters, history, bound_m,
-        locks, logged_up_to,
+        locks, resumed=state is not None,
     )  # fmt: skip
+    for metrics, step in (state or {}).get("pending_metrics", []):
+        run.log(metrics, step)  # what the checkpoint held for MLflow, less what MLflow has
+    return run
 
 
-def claim(cfg: Any, run_dir: Path, locks: list[RunFolderLock]) -> dict[str, Any] | None:
-    """The checkpoint to resume (None for a new run), after locking the folder it is in; a
-    folder that holds another run's checkpoint is refused."""
+def claim(cfg: Any, run_dir: Path, locks: list[RunLock]) -> dict[str, Any] | None:
+    """Lock this run's folder and, for a resume, the MLflow run and (where it can be written)
+    the folder resumed from; the checkpoint to resume (None for a new run). A folder that
+    holds another run's checkpoint is refused."""
+    locks.append(RunLock.of_folder(run_dir))
+    locks[-1].acquire("hydra.run.dir")
     state, source = None, None
     if cfg.resume:
         source = find_checkpoint(cfg.resume, cfg.logger).resolve()
-        if source.parent != run_dir:
-            locks.append(RunFolderLock(source.parent))
-            locks[-1].acquire("resume")
         state = load_checkpoint(source)
+        if source.parent != run_dir and os.access(source.parent, os.W_OK):
+            locks.append(RunLock.of_folder(source.parent))
+            locks[-1].acquire("resume")
+        run_lock = run_lock_path(cfg.logger, state["run_id"])
+        if run_lock is not None:  # the same run resumed from another folder
+            locks.append(RunLock(run_lock))
+            locks[-1].acquire("resume", f"MLflow run {state['run_id']}")
     here = run_dir / CHECKPOINT_NAME
     if here.is_file() and here != source:
         other = load_checkpoint(here).get("run_id")
@@ -362,7 +411,8 @@ def finish(run: Run) -> TrainResult:
         for key, value in record.items()
         if isinstance(value, int | float)
     }
-    run.logger.log_metrics(final, step=run.counters["frames"])
+    run.log(final, run.counters["frames"])
+    run.flush()
     return TrainResult(records, history, run_dir, run.logger.run_id, dict(run.counters))
 
 

@@ -9,13 +9,15 @@
 
 Every override but the table's own keys applies to every method. Each run writes
 ``table4_run.json`` into ``<out_dir>/<method>/seed<k>/`` and the tables are rewritten after it,
-so a crash or Ctrl-C keeps what was done and a rerun of the same config reuses it.
+so a crash or Ctrl-C keeps what was done and a rerun of the same config reuses it; a seed
+folder of an unfinished run or another config is moved aside (``seed<k>.replaced-<time>``).
 """
 
 from __future__ import annotations
 
 import copy
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -101,6 +103,10 @@ def one_run(method: str, job: DictConfig, run_dir: Path, overrides: list[str]) -
     if run is not None:
         print(f"table4: reusing {run_dir / RUN_FILE}", file=sys.stderr)
         return run
+    if run_dir.exists():  # an interrupted seed, or one of another config: kept beside
+        aside = run_dir.with_name(f"{run_dir.name}.replaced-{time.strftime('%Y%m%d-%H%M%S')}")
+        run_dir.rename(aside)
+        print(f"table4: {run_dir} was not this config's finished run; moved to {aside}")
     print(f"table4: {method} seed {job.seed} in {run_dir}", file=sys.stderr)
     if method in LEARNERS:
         run = learner_run(job, run_dir, [*overrides, f"seed={job.seed}"])
