@@ -10,6 +10,7 @@ with status 2.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import functools
 import logging
@@ -161,15 +162,16 @@ def with_overrides(saved: Mapping[str, Any], overrides: Sequence[str], config_na
     them: a group override (``map=cluttered``) replaces that node, an experiment sets what its
     file sets, a value override sets that value; an app's own options are left out. Checked
     against the schemas, as a composed config is."""
-    cfg, _ = _apply(saved, overrides, config_name)
+    cfg, _ = _apply(read_saved_config(saved), overrides, config_name)
     return cfg
 
 
 def _apply(
-    saved: Mapping[str, Any], overrides: Sequence[str], config_name: str
+    saved: DictConfig, overrides: Sequence[str], config_name: str
 ) -> tuple[DictConfig, list[tuple[str, str]]]:
-    """``with_overrides``, and (override, dotted key) of every key each override set."""
-    cfg = read_saved_config(saved)
+    """``with_overrides`` on a saved config already read back (left as it is), and (override,
+    dotted key) of every key each override set."""
+    cfg = copy.deepcopy(saved)
     try:
         parsed = OverridesParser.create().parse_overrides(list(overrides))
     except HydraException as err:
@@ -225,9 +227,8 @@ def resume_config(cfg: DictConfig, overrides: Sequence[str]) -> tuple[DictConfig
     one that repeats the checkpoint's own value is fine."""
     given = [arg for arg in overrides if arg.split("=", 1)[0].lstrip("+~") != "resume"]
     path = find_checkpoint(cfg.resume, cfg.logger)
-    saved = load_checkpoint(path)["config"]
-    resumed, touched = _apply(saved, given, "config")
-    before = read_saved_config(saved)
+    before = read_saved_config(load_checkpoint(path)["config"])
+    resumed, touched = _apply(before, given, "config")
     for arg, key in touched:
         if key.split(".")[0] in RESUME_SAFE:
             continue

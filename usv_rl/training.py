@@ -329,9 +329,10 @@ def log_iteration(
     """Metrics of one iteration to MLflow (every ``logger.log_every``) and the progress bar."""
     frames = run.counters["frames"]
     terms = batch["next", "reward_terms"]
+    means = torch.stack([terms[term].float().mean() for term in REWARD_TERMS]).tolist()
     metrics = {
         **losses,
-        **{f"reward_term/{term}": float(terms[term].float().mean()) for term in REWARD_TERMS},
+        **{f"reward_term/{term}": mean for term, mean in zip(REWARD_TERMS, means, strict=True)},
         "frames": frames,
         "fps": batch.numel() / max(elapsed_s, 1e-9),
         "episodes": run.counters["episodes"],
