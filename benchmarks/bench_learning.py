@@ -20,7 +20,7 @@ import numpy as np
 import torch
 
 from usv_rl import compose
-from usv_rl.evaluation import HELD_OUT, train_set_name, training_map_bound_m
+from usv_rl.evaluation import HELD_OUT, train_set_name
 from usv_rl.training import train
 
 
@@ -61,11 +61,14 @@ def main() -> None:
                 "solved_at_s": counters.get("solved_at_s"),
                 "frames": counters["frames"],
                 "wall_s": round(wall_s, 1),
-                "success_rate": train_set["success_rate"],
+                "success_rate": train_set["success_rate"],  # reached, no collision
+                "reach_rate": train_set["reach_rate"],
+                "collisions": train_set["collisions"],
                 "path_length_m": train_set["path_length_m"],
+                "path_ratio": train_set["path_ratio"],  # over the exact bound
                 "turns": train_set["turns"],
                 "held_out_success_rate": held_out.get("success_rate"),
-                "shortest_path_m": training_map_bound_m(cfg),
+                "held_out_path_ratio": held_out.get("path_ratio"),
             }
         )
         print(json.dumps(rows[-1]))
@@ -73,16 +76,17 @@ def main() -> None:
     print(f"\nDDPG on the paper map ({args.tag}; overrides: {' '.join(args.overrides) or 'none'})")
     header = (
         f"{'seed':>4} {'solved':>6} {'frames@solve':>12} {'s@solve':>8} {'success':>7} "
-        f"{'path m':>8} {'shortest m':>10} {'turns':>5} {'held-out':>8}"
+        f"{'path m':>8} {'ratio':>6} {'turns':>5} {'held-out':>8} {'ratio':>6}"
     )
     print(header)
     for r in rows:
         path = f"{r['path_length_m']:.0f}" if r["path_length_m"] is not None else "-"
+        ratio = f"{r['path_ratio']:.3f}" if r["path_ratio"] is not None else "-"
+        held_ratio = f"{r['held_out_path_ratio']:.3f}" if r["held_out_path_ratio"] else "-"
         print(
             f"{r['seed']:>4} {str(r['solved']):>6} {r['solved_at_frames'] or '-':>12} "
-            f"{r['solved_at_s'] or '-':>8} {r['success_rate']:>7.2f} {path:>8} "
-            f"{r['shortest_path_m']:>10.0f} {r['turns'] or 0:>5.1f} "
-            f"{r['held_out_success_rate'] or 0:>8.2f}"
+            f"{r['solved_at_s'] or '-':>8} {r['success_rate']:>7.2f} {path:>8} {ratio:>6} "
+            f"{r['turns'] or 0:>5.1f} {r['held_out_success_rate'] or 0:>8.2f} {held_ratio:>6}"
         )
     solved = [r for r in rows if r["solved"]]
     summary = {

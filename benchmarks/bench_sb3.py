@@ -26,7 +26,7 @@ from tensordict.nn import TensorDictModuleBase
 
 import usv_rl.gym_adapter  # noqa: F401  (registers usv_rl/USV-v0)
 from usv_rl import compose
-from usv_rl.evaluation import greedy_check, is_solved, training_map_bound_m
+from usv_rl.evaluation import greedy_check, is_solved
 
 
 class SB3Policy(TensorDictModuleBase):
@@ -51,7 +51,6 @@ class SolvedCheck(BaseCallback):
     def __init__(self, cfg, every: int, time_limit_s: float) -> None:
         super().__init__()
         self.cfg, self.every, self.time_limit_s = cfg, every, time_limit_s
-        self.shortest_m = training_map_bound_m(cfg)
         self.start = time.perf_counter()
         self.checks: list[dict] = []
         self.solved_at: dict | None = None
@@ -63,7 +62,7 @@ class SolvedCheck(BaseCallback):
             record = {"steps": self.num_timesteps, "wall_s": round(elapsed, 1), **record}
             self.checks.append(record)
             print(json.dumps(record))
-            if is_solved(record, self.cfg.budget, self.shortest_m):
+            if is_solved(record, self.cfg.budget):
                 self.solved_at = record
                 return False
         return elapsed < self.time_limit_s

@@ -122,3 +122,60 @@ def sweep_store(tmp_path_factory: pytest.TempPathFactory) -> SweepStore:
     return SweepStore(
         root=root, tracking_uri=uri, experiment=EXPERIMENT, seeds=SEEDS, sweeps=sweeps
     )
+
+
+# ----------------------------------------------------------------------------------------------
+# Off-policy learners' hand checks (DDPG, TD3, SAC)
+# ----------------------------------------------------------------------------------------------
+
+OBS_DIM, ACT_DIM = 19, 2
+# A tiny off-policy config: small nets, 2 boats, short batches, a small one-step uniform buffer.
+SMALL_OFF_POLICY = dict(
+    hidden_sizes=[16, 16],
+    num_envs=2,
+    frames_per_batch=16,
+    init_random_frames=16,
+    buffer_size=200,
+    batch_size=8,
+    n_steps=1,
+    replay="uniform",
+)
+
+
+def transitions(b: int, seed: int = 0, terminated_rows: tuple[int, ...] = (1, 4)):
+    """``b`` random one-step transitions with the keys the buffer keeps; actions in (-0.9, 0.9)."""
+    import torch
+    from tensordict import TensorDict
+
+    g = torch.Generator().manual_seed(seed)
+    terminated = torch.zeros(b, 1, dtype=torch.bool)
+    terminated[list(terminated_rows)] = True
+    return TensorDict(
+        {
+            "observation": torch.randn(b, OBS_DIM, generator=g),
+            "action": torch.rand(b, ACT_DIM, generator=g) * 1.8 - 0.9,
+            ("next", "observation"): torch.randn(b, OBS_DIM, generator=g),
+            ("next", "reward"): torch.randn(b, 1, generator=g),
+            ("next", "terminated"): terminated,
+            ("next", "truncated"): torch.zeros_like(terminated),
+            ("next", "done"): terminated.clone(),
+        },
+        [b],
+    )
+
+
+def twin_q_values(critic, stacked_params, obs, action):
+    """Q_i(s, a) [2, B], each of the two stacked critic parameter sets loaded into a copy."""
+    import copy
+
+    import torch
+    from tensordict import TensorDict
+
+    out = []
+    for i in range(2):
+        net = copy.deepcopy(critic)
+        stacked_params[i].to_module(net)
+        with torch.no_grad():
+            td = TensorDict({"observation": obs, "action": action}, [obs.shape[0]])
+            out.append(net(td)["state_action_value"].squeeze(-1))
+    return torch.stack(out)

@@ -13,7 +13,7 @@ from tensordict import TensorDict
 from torchrl.data import Bounded, Categorical, OneHot
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from usv_rl.algos import a2c, make_agent
+from usv_rl.algos import a2c, common, make_agent
 from usv_rl.algos.a2c import A2CAgent, A2CConfig
 from usv_rl.errors import UsvConfigError
 
@@ -81,8 +81,9 @@ def state_values(critic, obs: torch.Tensor) -> list[float]:
 def test_defaults():
     cfg = A2CConfig()
     assert cfg.hidden_sizes == [256, 256] and cfg.lr == 1e-3 and cfg.gamma == 0.99
-    assert (cfg.gae_lambda, cfg.entropy_coef, cfg.critic_coef) == (0.95, 0.01, 0.5)
-    assert (cfg.num_envs, cfg.frames_per_batch, cfg.init_random_frames) == (16, 1024, 0)
+    assert (cfg.gae_lambda, cfg.entropy_coef, cfg.critic_coef) == (0.95, 0.001, 0.5)
+    # hundreds of boats, 8 steps each per batch: what a batched simulator is for
+    assert (cfg.num_envs, cfg.frames_per_batch, cfg.init_random_frames) == (256, 2048, 0)
 
 
 @pytest.mark.parametrize(
@@ -219,7 +220,7 @@ def test_entropy_step_raises_entropy():
     td["action"] = torch.tensor([[0, 4, 2, 1, 3, 2]])
     td["advantage"] = torch.zeros(1, 6, 1)  # no policy-gradient signal
     td["value_target"] = torch.zeros(1, 6, 1)
-    before = a2c.a2c_update(td, loss, optimizer, cfg)["entropy"]
+    before = a2c.gradient_step(td, loss, optimizer, cfg)["entropy"]
     after = float(loss(td)["entropy"])
     assert after > before
 
@@ -230,7 +231,7 @@ def test_greedy_is_deterministic_and_stochastic_stays_valid(spec):
     torch.manual_seed(5)
     cfg = small_cfg()
     actor = a2c.make_actor(cfg, OBS_DIM, spec)
-    greedy = a2c.GreedyPolicy(actor)
+    greedy = common.GreedyPolicy(actor)
     td = TensorDict({"observation": 3 * torch.randn(256, OBS_DIM)}, [256])
     with torch.no_grad():
         net = actor.module[0](td.clone())

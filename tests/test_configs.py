@@ -239,3 +239,29 @@ def test_experiment_builds_its_env_and_agent(name):
         td = env.step(agent.policy(env.reset()))
     assert td["next", "observation"].shape[0] == 2
     assert env.base_env.env_cfg.dynamics == cfg.env.dynamics
+
+
+TUNING = [name for name in EXPERIMENTS if name.startswith("tune_")]
+
+
+def test_every_learner_has_a_tuning_sweep_of_the_same_size():
+    from usv_rl.algos import ALGORITHMS
+
+    assert sorted(name.removeprefix("tune_") for name in TUNING) == sorted(ALGORITHMS)
+    sizes = {}
+    for name in TUNING:
+        learner = name.removeprefix("tune_")
+        params = yaml.safe_load((CONF / "experiment" / f"{name}.yaml").read_text())["hydra"][
+            "sweeper"
+        ]["params"]
+        cfg = compose([f"+experiment={name}"])
+        assert cfg.algo.name == learner and cfg.seed not in Table4Config().seeds
+        size = 1
+        for key, values in params.items():
+            section, field = key.split(".")
+            assert section == "algo" and field in cfg.algo, (name, key)  # its own parameters
+            options = str(values).split(",")
+            assert len(set(options)) == len(options) > 1, (name, key)
+            size *= len(options)
+        sizes[name] = size
+    assert set(sizes.values()) == {4}, sizes

@@ -7,36 +7,24 @@ import dataclasses
 
 import pytest
 import torch
+from conftest import ACT_DIM, OBS_DIM, SMALL_OFF_POLICY
 from tensordict import TensorDict
 from tensordict.nn import TensorDictModule
 from torchrl.data import Binary, Bounded, Composite, Unbounded
 from torchrl.envs import Compose, EnvBase, InitTracker, StepCounter, TransformedEnv
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from usv_rl.algos import ddpg
+from usv_rl.algos import ddpg, replay
 from usv_rl.algos.common import make_collector
 from usv_rl.algos.ddpg import DDPGConfig
 from usv_rl.errors import UsvConfigError
 
-OBS_DIM, ACT_DIM = 19, 2
 ACTION_SPEC = Bounded(low=-1.0, high=1.0, shape=(ACT_DIM,))
 
 
 def small_cfg(**overrides) -> DDPGConfig:
     """A tiny config: small nets, 2 boats, short batches."""
-    base = dict(
-        hidden_sizes=[16, 16],
-        num_envs=2,
-        frames_per_batch=16,
-        init_random_frames=16,
-        buffer_size=200,
-        batch_size=8,
-        n_steps=1,
-        replay="uniform",
-        slice_len=4,
-    )
-    base.update(overrides)
-    return DDPGConfig(**base)
+    return DDPGConfig(**{**SMALL_OFF_POLICY, "slice_len": 4, **overrides})
 
 
 def build(cfg: DDPGConfig):
@@ -210,9 +198,9 @@ def hand_nstep(env: int, t: int, horizon: int) -> tuple[float, float, int, bool]
 
 def test_nstep_buffer_by_hand():
     cfg = small_cfg(gamma=GAMMA, n_steps=N_STEPS)
-    buffer = ddpg.make_replay_buffer(cfg)
-    ddpg.extend_buffer(buffer, hand_chunk(0, 5))  # 5 - 3 frames written, 3 held back
-    ddpg.extend_buffer(buffer, hand_chunk(5, 7))  # windows now span the two batches
+    buffer = replay.make_replay_buffer(cfg)
+    replay.extend_buffer(buffer, hand_chunk(0, 5))  # 5 - 3 frames written, 3 held back
+    replay.extend_buffer(buffer, hand_chunk(5, 7))  # windows now span the two batches
     stored = buffer[:]  # [envs, time]
     assert stored.shape == (N_ENVS, 9) and "diagnostic" not in stored.keys()  # noqa: SIM118
     for env in range(N_ENVS):
@@ -234,9 +222,9 @@ def test_nstep_loss_target_by_hand():
     cfg = small_cfg(gamma=GAMMA, n_steps=N_STEPS)
     actor, critic, loss, _, _ = build(cfg)
     perturb_targets(loss)
-    buffer = ddpg.make_replay_buffer(cfg)
-    ddpg.extend_buffer(buffer, hand_chunk(0, 5))
-    ddpg.extend_buffer(buffer, hand_chunk(5, 7))
+    buffer = replay.make_replay_buffer(cfg)
+    replay.extend_buffer(buffer, hand_chunk(0, 5))
+    replay.extend_buffer(buffer, hand_chunk(5, 7))
     batch = buffer[:].reshape(-1)
     env = torch.arange(N_ENVS).repeat_interleave(9)
     t = torch.arange(9).repeat(N_ENVS)
@@ -255,9 +243,9 @@ def test_nstep_loss_target_by_hand():
 
 def test_uniform_one_step_buffer_is_plain():
     cfg = small_cfg(n_steps=1)
-    buffer = ddpg.make_replay_buffer(cfg)
+    buffer = replay.make_replay_buffer(cfg)
     data = hand_chunk(0, 5)
-    ddpg.extend_buffer(buffer, data)
+    replay.extend_buffer(buffer, data)
     stored = buffer[:]
     assert buffer.transform is None or len(buffer.transform) == 0
     assert "steps_to_next_obs" not in stored.keys()  # noqa: SIM118
@@ -270,11 +258,11 @@ def test_update_sets_priority_to_abs_td_pow_alpha():
     cfg = small_cfg(replay="prioritized", alpha=0.6, gamma=GAMMA)
     actor, critic, loss, updater, optimizers = build(cfg)
     perturb_targets(loss)
-    buffer = ddpg.make_replay_buffer(cfg)
+    buffer = replay.make_replay_buffer(cfg)
     data = hand_chunk(0, 10)
     data["observation"] = torch.randn(N_ENVS, 10, OBS_DIM)
     data["next", "observation"] = torch.randn(N_ENVS, 10, OBS_DIM)
-    ddpg.extend_buffer(buffer, data)
+    replay.extend_buffer(buffer, data)
     sample = buffer.sample()
     index = sample["index"]  # [B, 2] = (time row, boat)
     # |delta| by hand with the networks as they are before the update
@@ -290,27 +278,27 @@ def test_update_sets_priority_to_abs_td_pow_alpha():
     assert all(buffer.sampler._sum_tree[i] == pytest.approx(1.0) for i in untouched)
 
 
-def test_update_priorities_with_given_td():
+def test_update_priorities_with_given_td_error():
     cfg = small_cfg(replay="prioritized", alpha=0.5)
-    buffer = ddpg.make_replay_buffer(cfg)
-    ddpg.extend_buffer(buffer, hand_chunk(0, 10))
+    buffer = replay.make_replay_buffer(cfg)
+    replay.extend_buffer(buffer, hand_chunk(0, 10))
     sample = buffer.sample()
     index = sample["index"]
     flat = index[:, 0] * N_ENVS + index[:, 1]
     td = flat.float() + 1.0  # |delta| as a function of the transition, so duplicates agree
-    ddpg.update_priorities(buffer, sample, {"td_error": td**2})
+    replay.update_priorities(buffer, sample, td)
     for (row, boat), value in zip(index.tolist(), td.tolist(), strict=True):
         stored = buffer.sampler._sum_tree[row * N_ENVS + boat]
         assert stored == pytest.approx((value + 1e-8) ** 0.5, rel=1e-5)
-    assert ddpg.set_beta(buffer, cfg, cfg.beta_annealing_frames // 2) == pytest.approx(0.7)
+    assert replay.set_beta(buffer, cfg, cfg.beta_annealing_frames // 2) == pytest.approx(0.7)
     assert buffer.sampler.beta == pytest.approx(0.7)
 
 
 def test_prioritized_sequences_stay_in_one_boat_and_episode():
     torch.manual_seed(3)
     cfg = small_cfg(replay="prioritized_sequences", slice_len=4, batch_size=8, n_steps=1)
-    buffer = ddpg.make_replay_buffer(cfg)
-    ddpg.extend_buffer(buffer, hand_chunk(0, 12))
+    buffer = replay.make_replay_buffer(cfg)
+    replay.extend_buffer(buffer, hand_chunk(0, 12))
     done = buffer[:]["next", "done"].squeeze(-1)  # [boats, time]
     for _ in range(30):
         sample = buffer.sample()
@@ -466,29 +454,29 @@ class ToyEnv(EnvBase):
         return seed
 
 
-@pytest.mark.parametrize("replay", ["uniform", "prioritized", "prioritized_sequences"])
-def test_collect_store_update_loop(replay):
+@pytest.mark.parametrize("sampling", ["uniform", "prioritized", "prioritized_sequences"])
+def test_collect_store_update_loop(sampling):
     torch.manual_seed(7)
-    cfg = small_cfg(replay=replay, n_steps=3, utd_ratio=0.125)
+    cfg = small_cfg(replay=sampling, n_steps=3, utd_ratio=0.125)
     env = TransformedEnv(ToyEnv(cfg.num_envs), Compose(InitTracker(), StepCounter(4)))
     actor, _, loss, updater, optimizers = build(cfg)
     policy = ddpg.make_exploration_policy(actor, cfg, env.action_spec)
     collector = make_collector(cfg, env, policy, total_frames=4 * cfg.frames_per_batch)
-    buffer = ddpg.make_replay_buffer(cfg)
+    buffer = replay.make_replay_buffer(cfg)
     frames, stats = 0, []
     for data in collector:
         assert data.shape == (cfg.num_envs, cfg.frames_per_batch // cfg.num_envs)
         frames += data.numel()
         ddpg.set_exploration_frames(policy, frames)
-        ddpg.set_beta(buffer, cfg, frames)
-        ddpg.extend_buffer(buffer, data)
+        replay.set_beta(buffer, cfg, frames)
+        replay.extend_buffer(buffer, data)
         if frames > cfg.init_random_frames:
-            for _ in range(ddpg.updates_per_batch(cfg)):
+            for _ in range(replay.updates_per_batch(cfg)):
                 stats.append(
                     ddpg.ddpg_update(buffer.sample(), loss, optimizers, updater, buffer, cfg)
                 )
     collector.shutdown()
     assert len(buffer) == 4 * cfg.frames_per_batch - cfg.num_envs * cfg.n_steps
-    assert len(stats) == 3 * ddpg.updates_per_batch(cfg)
+    assert len(stats) == 3 * replay.updates_per_batch(cfg)
     assert all(torch.isfinite(torch.tensor(list(s.values()))).all() for s in stats)
     assert set(stats[0]) == {"loss_value", "loss_actor", "q_pred", "q_target", "td_abs"}

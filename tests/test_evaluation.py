@@ -1,11 +1,24 @@
-"""Greedy checks during training draw other starts than the final evaluation."""
+"""Greedy evaluation: the metrics by hand, and checks that draw other starts than the final
+evaluation."""
 
 from __future__ import annotations
 
+import math
+
+import numpy as np
+import pytest
 import torch
 
-from usv_rl import compose
-from usv_rl.evaluation import evaluate_policy_sets, greedy_check
+from usv_rl import compose, make_env
+from usv_rl.evaluation import (
+    episode_bounds_m,
+    evaluate_policy_sets,
+    greedy_check,
+    is_solved,
+    run_episodes,
+    summarize,
+)
+from usv_rl.maps import Map
 
 
 def straight_ahead(td):
@@ -23,3 +36,91 @@ def test_greedy_check_uses_offset_seed_not_the_final_evaluation_starts():
     (final,) = evaluate_policy_sets(cfg, straight_ahead, "straight").values()
     assert check == same
     assert check["avg_reward"] != final["avg_reward"]
+
+
+# ----------------------------------------------------------------------------------------------
+# The metrics: a success is an arrival with no collision; path ratio is over each map's bound
+# ----------------------------------------------------------------------------------------------
+
+
+def north_map(obstacles=()) -> Map:
+    """Start (50, 50) heading east, goal 25 cells north; 5 m cells."""
+    return Map(
+        size=(100, 100),
+        cell_size_m=5.0,
+        start=(50.0, 50.0),
+        goal=(50.0, 75.0),
+        obstacles=tuple(obstacles),
+        start_heading_deg=0.0,
+    )
+
+
+def towards_goal(td):
+    """Steer towards the goal's bearing (at most 30 deg a step), full speed."""
+    to_goal = td["goal"] - td["position"]
+    bearing = torch.atan2(to_goal[:, 1], to_goal[:, 0])
+    error = torch.remainder(bearing - td["heading"] + math.pi, 2 * math.pi) - math.pi
+    steer = (error / math.radians(30.0)).clamp(-1.0, 1.0)
+    td["action"] = torch.stack([steer, torch.ones_like(steer)], -1)
+    return td
+
+
+def test_an_arrival_after_a_collision_is_a_reach_not_a_success():
+    # Boat 0: a wall just east of the start. Turning towards the goal due north, its first two
+    # moves (heading 30 and 60 deg, 5 cells) end inside the wall and are undone
+    # (env.collision=block); the third (heading 90 deg) clears it, and it sails north to the
+    # goal. Boat 1: the same, no wall.
+    wall = (52.0, 40.0, 60.0, 60.0)
+    maps = [north_map([wall]), north_map()]
+    cfg = compose(["env.start_jitter_cells=0", "env.start_heading_jitter_deg=0"])
+    env = make_env(cfg, batch_size=2, maps=maps)
+    per_boat = run_episodes(env, towards_goal)
+    assert per_boat["collisions"].tolist() == [2, 0]
+    assert per_boat["reached"].tolist() == [True, True]
+    assert per_boat["success"].tolist() == [False, True]
+    record = summarize(per_boat, algorithm="scripted", map_name="north")
+    assert record["success_rate"] == 0.5 and record["reach_rate"] == 1.0
+    assert record["collisions"] == 1.0
+    assert record["path_length_m"] == pytest.approx(float(per_boat["path_length_m"][1]))
+
+
+def test_path_ratio_over_each_episodes_bound_by_hand():
+    per_boat = {
+        "reward": np.array([1.0, 2.0, 3.0, 4.0]),
+        "steps": np.array([10, 20, 30, 40]),
+        "success": np.array([True, True, False, True]),
+        "reached": np.array([True, True, True, False]),
+        "path_length_m": np.array([110.0, 300.0, 999.0, 50.0]),
+        "turns": np.array([1, 3, 7, 0]),
+        "collisions": np.array([0, 0, 4, 0]),
+        "invalid_actions": np.array([0, 0, 0, 0]),
+    }
+    bounds = np.array([100.0, 250.0, 100.0, 50.0])
+    record = summarize(per_boat, algorithm="hand", map_name="m", bounds_m=bounds)
+    # successes 0, 1 and 3 (3 has success but no reach: hand-made, only the success mask counts)
+    assert record["success_rate"] == 0.75 and record["reach_rate"] == 0.75
+    assert record["path_ratio"] == pytest.approx((1.1 + 1.2 + 1.0) / 3)
+    assert record["path_length_m"] == pytest.approx((110.0 + 300.0 + 50.0) / 3)
+    assert record["turns"] == pytest.approx(4 / 3)
+    assert record["collisions"] == 1.0
+    assert summarize(per_boat, algorithm="hand", map_name="m")["path_ratio"] is None
+
+
+def test_episode_bounds_of_an_open_map_are_the_straight_line():
+    # No obstacles: the exact bound is the straight start-goal distance, 25 cells of 5 m.
+    open_map, walled = north_map(), north_map([(40.0, 60.0, 60.0, 65.0)])
+    bounds = episode_bounds_m([open_map, walled], 4, clearance_cells=0.0)
+    assert bounds[0] == bounds[2] == pytest.approx(125.0)
+    # around the wall's corner (40, 60) or (60, 60) then (40, 65): by hand, from (50, 50)
+    detour = math.hypot(10.0, 10.0) + 5.0 + math.hypot(10.0, 10.0)
+    assert bounds[1] == bounds[3] == pytest.approx(detour * 5.0)
+
+
+def test_is_solved_reads_success_path_ratio_and_turns():
+    budget = compose().budget
+    good = {"success_rate": 0.95, "path_ratio": 1.10, "turns": 3.0}
+    assert is_solved(good, budget)
+    assert not is_solved({**good, "success_rate": 0.9}, budget)
+    assert not is_solved({**good, "path_ratio": 1.11}, budget)
+    assert not is_solved({**good, "path_ratio": None}, budget)
+    assert not is_solved({**good, "turns": 3.5}, budget)

@@ -105,7 +105,7 @@ def test_notebook_tabulates_every_logged_algorithm(sweep_store, kernel_env, monk
     for algorithm in algorithms:
         mine = [run for run in runs if run.data.tags.get("algorithm") == algorithm]
         assert len(mine) == len(sweep_store.seeds)
-        for metric in ("eval/held_out/avg_reward", "eval/paper/avg_steps", "train/return_100"):
+        for metric in ("eval/held_out/avg_reward", "eval/paper/reach_rate", "train/return_100"):
             mean, half = t_interval([run.data.metrics[metric] for run in mine])
             row = table.loc[(algorithm, metric)]
             assert row["n"] == len(mine)

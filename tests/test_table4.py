@@ -16,6 +16,7 @@ from conftest import sandbox_env
 from usv_rl.apps.table4 import cli
 from usv_rl.evaluation import EVAL_KEYS
 from usv_rl.report import (
+    METHODS,
     PAPER_TABLE4,
     aggregate,
     mean_ci95,
@@ -81,15 +82,19 @@ def test_ci95_two_values_one_value_none():
 # ----------------------------------------------------------------------------------------------
 
 
-def record(algorithm: str, success: float, reward: float, steps: float, length, turns) -> dict:
+def record(
+    algorithm: str, success: float, reward: float, steps: float, length, turns, bound=280.0
+) -> dict:
     return {
         "algorithm": algorithm,
         "map": "example",
         "episodes": 2,
         "success_rate": success,
+        "reach_rate": 1.0,
         "avg_reward": reward,
         "avg_steps": steps,
         "path_length_m": length,
+        "path_ratio": None if length is None else length / bound,
         "turns": turns,
         "collisions": 0.0,
     }
@@ -111,7 +116,9 @@ def hand_runs() -> list[dict]:
         history = {"episode_reward": [-1.0, 0.0], "step_count": [40, 40]}
         runs.append(make_run("a2c", seed, records, history=history))
     astar = record("astar", 1.0, 5.0, 60.0, 290.0, 6.0)
-    runs.append(make_run("astar", 0, {"example": {**astar, "planning_time_ms": 3.0}}))
+    astar_held = record("astar", 0.5, 5.0, 60.0, 330.0, 4.0, bound=300.0)
+    records = {"example": {**astar, "planning_time_ms": 3.0}, "held_out": astar_held}
+    runs.append(make_run("astar", 0, records))
     for run in runs:
         run["maps"] = {"example": EXAMPLE_MAP, "held_out": EXAMPLE_MAP}
         run["lower_bound_m"] = {"example": 280.0}
@@ -139,9 +146,16 @@ def test_aggregate_hand_made_runs(hand_runs, tmp_path):
     assert table["lower_bound"] == {"map": "example", "shortest_path_length_m": 280.0}
     assert table["paper"] == PAPER_TABLE4
     held = table["generalisation"]
-    assert list(held) == ["ddpg", "lower_bound"]
+    assert list(held) == ["ddpg", "astar", "lower_bound"]
     assert held["ddpg"]["avg_steps"]["mean"] == 100.0
     assert "train_avg_reward" not in held["ddpg"]
+    # every row carries its held-out success and path ratio beside the training-map columns
+    assert ddpg["held_out_success_rate"]["mean"] == 0.0
+    assert ddpg["held_out_path_ratio"] == {"mean": None, "ci95": None, "n": 0}
+    assert astar["held_out_success_rate"]["mean"] == 0.5
+    assert astar["held_out_path_ratio"]["mean"] == pytest.approx(1.1)
+    assert astar["path_ratio"]["mean"] == pytest.approx(290.0 / 280.0)
+    assert "held_out_success_rate" not in a2c  # no held-out set in its runs
 
     written = write_tables(table, tmp_path)
     assert [p.name for p in written] == ["table4.md", "table4.csv", "table4.json"]
@@ -150,9 +164,12 @@ def test_aggregate_hand_made_runs(hand_runs, tmp_path):
     assert md == table_markdown(table)
     assert "| DDPG | 2 | 2.17 ± " in md
     assert "| DDPG, paper |  | 170.65 | 366.42 |" in md
-    assert "| A* | 1 | n/a | n/a | 1.00 | 5.00 | 60.00 | 290.00 | 6.00 | 0.00 |" in md
-    assert "| A-star, paper |  |  |  |  | 105.63 | 537.51 | 2607.93 | 6 |  |" in md
-    assert "| shortest path (lower bound) |  |  |  |  |  |  | 280.00 |" in md
+    assert (
+        "| A* | 1 | n/a | n/a | 1.00 | 1.00 | 5.00 | 60.00 | 290.00 | 1.04 | 6.00 | 0.00 | 0.50"
+        " | 1.10 |" in md
+    )
+    assert "| A-star, paper |  |  |  |  |  | 105.63 | 537.51 | 2607.93 |  | 6 |  |  |  |" in md
+    assert "| shortest path (lower bound) |  |  |  |  |  |  |  | 280.00 |" in md
     assert "## Generalisation" in md
     rows = list(csv.DictReader((tmp_path / "table4.csv").open()))
     ours = {(r["section"], r["method"]): r for r in rows if r["source"] == "ours"}
@@ -207,6 +224,32 @@ def test_quick_run_writes_table_and_figures(quick_run):
     assert set(table["generalisation"]) == {"ddpg", "a2c", "astar", "lower_bound"}
     assert "| DDPG, paper |" in (out / "table4.md").read_text()
     assert "Traceback" not in result.stderr
+
+
+def test_quick_run_rows_carry_held_out_success_and_path_ratio(quick_run):
+    _, out, _ = quick_run
+    table = json.loads((out / "table4.json").read_text())
+    for method in ("ddpg", "a2c", "astar"):
+        held = table["generalisation"][method]
+        assert table[method]["held_out_success_rate"] == held["success_rate"]
+        assert table[method]["held_out_path_ratio"] == held["path_ratio"]
+    astar = table["astar"]  # sailed without a collision on the paper map: a real path ratio
+    assert astar["success_rate"]["mean"] == 1.0 and astar["path_ratio"]["mean"] >= 1.0
+    header = (out / "table4.md").read_text().splitlines()[5]
+    assert "success (no collision)" in header and "held-out path / bound" in header
+
+
+def test_the_extended_table_runs_every_learner(tmp_path, monkeypatch):
+    out = tmp_path / "out"
+    args = ("preset=quick", "env.max_steps=60", "methods=[td3,sac,ppo,astar]", "seeds=[0]")
+    table4_in_process(monkeypatch, tmp_path, *args, f"out_dir={out}", "logger=none")
+    table = json.loads((out / "table4.json").read_text())
+    assert [m for m in table if m in METHODS] == ["td3", "sac", "ppo", "astar"]
+    md = (out / "table4.md").read_text()
+    assert all(f"| {label} | 1 |" in md for label in ("TD3", "SAC", "PPO"))
+    for learner in ("td3", "sac", "ppo"):
+        run = json.loads((out / learner / "seed0" / "table4_run.json").read_text())
+        assert run["config"]["algo"]["name"] == learner
 
 
 def test_from_sweep_reproduces_the_table(quick_run, monkeypatch):
@@ -267,8 +310,8 @@ def bad_input_cases(tmp: Path) -> dict[str, tuple[list[str], str]]:
     out = tmp / "out"
     return {
         "unknown algorithm": (
-            ["preset=quick", "methods=[ddpg,sac]", f"out_dir={out}"],
-            "methods[1]: Invalid value 'sac', expected one of [ddpg, a2c, astar]",
+            ["preset=quick", "methods=[ddpg,dqn]", f"out_dir={out}"],
+            "methods[1]: Invalid value 'dqn', expected one of [ddpg, a2c, td3, sac, ppo, astar]",
         ),
         "a seed chosen by hand": (["seed=3", f"out_dir={out}"], "seed: chosen by usv-table4"),
         "unreachable goal": (

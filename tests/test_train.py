@@ -56,8 +56,13 @@ def test_a_run_ends_with_its_folder_figures_and_the_mlflow_command(smoke_run):
     record = json.loads((run_dir / "eval.json").read_text())["paper"]
     shown = [line for line in lines if line.strip().startswith("paper (")]
     assert shown == [
-        f"  paper ({record['episodes']} episodes): success {record['success_rate']:.2f}, path "
-        + ("-" if record["path_length_m"] is None else f"{record['path_length_m']:.0f} m")
+        f"  paper ({record['episodes']} episodes): success {record['success_rate']:.2f}"
+        + f" (reached {record['reach_rate']:.2f}), path "
+        + (
+            "-"
+            if record["path_length_m"] is None
+            else f"{record['path_length_m']:.0f} m (x{record['path_ratio']:.3f} the bound)"
+        )
         + ", turns "
         + ("-" if record["turns"] is None else f"{record['turns']:.1f}")
         + f", collisions {record['collisions']:.2f}"
@@ -153,7 +158,7 @@ def test_a_bad_value_through_the_console_script_exits_2_with_one_line(tmp_path):
     [
         ("algo.actor_lr=fast", "algo.actor_lr: Value 'fast'"),
         ("algo.bogus=1", "algo.bogus: Key 'bogus' not in 'DDPGConfig'"),
-        ("algo=sac", "Could not find 'algo/sac'"),
+        ("algo=dqn", "Could not find 'algo/dqn'"),
         ("resume=/no/such/checkpoint.pt", "resume: '/no/such/checkpoint.pt'"),
         ("algo.replay=lifo", "algo.replay: Invalid value 'lifo', expected one of [uniform,"),
         ("budget.checkpoint_every=0", "budget.checkpoint_every: 0 must be >= 1"),
@@ -206,3 +211,38 @@ def test_usv_evaluate_sweeps_maps(smoke_run, tmp_path, monkeypatch):
     for job, name in enumerate(("harbor", "channel")):
         record = json.loads((sweep / str(job) / "e.json").read_text())
         assert record[name]["episodes"] == 1 and record["held_out"]["episodes"] == 1
+
+
+@pytest.mark.parametrize("algorithm", ["td3", "sac", "ppo"])
+def test_each_new_learner_trains_and_evaluates_through_the_cli(
+    algorithm, tmp_path, monkeypatch, capsys
+):
+    run_dir = tmp_path / "run"
+    args = [
+        "budget=smoke",
+        f"algo={algorithm}_smoke",
+        "env.max_steps=60",
+        "logger=none",
+        f"hydra.run.dir={run_dir}",
+    ]
+    assert run_in_process(monkeypatch, tmp_path, "train", *args) == 0
+    assert f"run directory: {run_dir.resolve()}" in capsys.readouterr().out
+    records = json.loads((run_dir / "eval.json").read_text())
+    assert set(records) == {"paper", "held_out"}
+    for record in records.values():
+        assert record["algorithm"] == algorithm
+        assert 0.0 <= record["success_rate"] <= record["reach_rate"] <= 1.0
+    state = torch.load(run_dir / "checkpoint.pt", weights_only=False)
+    assert state["config"]["algo"]["name"] == algorithm
+    assert state["counters"]["frames"] == 2048
+
+
+def test_max_minutes_stops_training_after_the_iteration_that_passes_it(
+    tmp_path, monkeypatch, capsys
+):
+    run_dir = tmp_path / "run"
+    args = [*SMOKE, "budget.max_minutes=1e-6", "logger=none", f"hydra.run.dir={run_dir}"]
+    assert run_in_process(monkeypatch, tmp_path, "train", *args) == 0
+    counters = torch.load(run_dir / "checkpoint.pt", weights_only=False)["counters"]
+    assert counters["iteration"] == 1 and counters["frames"] == 256  # of 2048
+    assert 0 < counters["train_s"] < 60

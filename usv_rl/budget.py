@@ -13,8 +13,11 @@ class BudgetConfig:
     """Training length, checkpoint cadence, greedy checks and the final greedy evaluation."""
 
     name: str = "default"
-    total_frames: int = ranged(100_000, ge=1)  # env frames over all boats, at most
+    # env frames over all boats, at most; None: the learner's own algo.total_frames (the frames
+    # an off-policy learner needs are not an on-policy one's)
+    total_frames: int | None = ranged(None, ge=1)
     max_episodes: int | None = ranged(None, ge=1)  # also stop after this many episodes (paper)
+    max_minutes: float | None = ranged(15.0, gt=0)  # also stop after this much training time
     checkpoint_every: int = ranged(25, ge=1)  # iterations
     eval_episodes: int = ranged(20, ge=1)  # greedy episodes on the training map, start jittered
     eval_maps: int = ranged(20, ge=0)  # held-out random maps, one greedy episode each (0: skip)
@@ -22,8 +25,9 @@ class BudgetConfig:
     eval_every: int = ranged(5, ge=0)  # iterations between greedy checks (0: never)
     check_seed_offset: int = ranged(100_000, ge=0)  # checks draw their starts from seed + this
     stop_when_solved: bool = True  # stop at the first greedy check that meets the target:
-    solved_success_rate: float = ranged(0.95, ge=0, le=1)  # ... at least this success rate,
-    solved_path_ratio: float = ranged(1.10, ge=1)  # ... mean path within this factor of the bound,
+    # ... at least this success rate (reached the goal with no collision in the episode),
+    solved_success_rate: float = ranged(0.95, ge=0, le=1)
+    solved_path_ratio: float = ranged(1.10, ge=1)  # ... mean path / each map's exact bound,
     solved_max_turns: float = ranged(3.0, ge=0)  # ... and at most this many turns (paper: 3)
     eval_start_jitter_cells: float = ranged(1.0, ge=0)
     eval_start_heading_jitter_deg: float = ranged(10.0, ge=0, le=180)

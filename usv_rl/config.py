@@ -35,8 +35,6 @@ from omegaconf import MISSING, DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from usv_rl.algos import ALGORITHMS
-from usv_rl.algos.a2c import A2CConfig
-from usv_rl.algos.ddpg import DDPGConfig
 from usv_rl.budget import BudgetConfig
 from usv_rl.checkpoint import LOCK_NAME, RunLock, load_checkpoint
 from usv_rl.env import EnvConfig
@@ -44,7 +42,7 @@ from usv_rl.errors import UsvConfigError
 from usv_rl.fields import as_schema, check_fields, ranged, user_error
 from usv_rl.map_config import MapConfig
 from usv_rl.planners.sailing import PlannerConfig
-from usv_rl.report import Method
+from usv_rl.report import PAPER_METHODS, Method
 from usv_rl.rewards import RewardConfig
 from usv_rl.saved_config import read_saved_config
 from usv_rl.tracking import LoggerConfig, find_checkpoint
@@ -61,7 +59,7 @@ class Config:
     env: EnvConfig = MISSING
     reward: RewardConfig = MISSING
     logger: LoggerConfig = MISSING
-    algo: Any = MISSING  # DDPGConfig | A2CConfig: the algo option's own schema
+    algo: Any = MISSING  # DDPGConfig, A2CConfig, ...: the algo option's own schema
     budget: BudgetConfig = MISSING
     seed: int = ranged(0, ge=0, le=2**32 - 1)
     device: str = "cpu"
@@ -97,7 +95,7 @@ class Table4Config(Config):
     """``usv-table4`` (``conf/table4.yaml``): which methods and seeds Table 4 compares."""
 
     planner: PlannerConfig = MISSING
-    methods: list[Method] = field(default_factory=lambda: list(Method))
+    methods: list[Method] = field(default_factory=lambda: list(PAPER_METHODS))
     seeds: list[int] = ranged(factory=lambda: [0, 1, 2, 3, 4], ge=0, le=2**32 - 1)
     smooth: int = ranged(25, ge=1)  # moving-average window (episodes) of Figure 5's curves
     algo_options: dict[Method, str] = field(default_factory=dict)  # method -> algo option
@@ -120,7 +118,7 @@ SCHEMAS = {
     "table4_schema": Table4Config,
 }
 # The algo node is typed by its option (the top-level schemas type every other group's node).
-ALGO_SCHEMAS = {"ddpg_schema": DDPGConfig, "a2c_schema": A2CConfig}
+ALGO_SCHEMAS = {f"{name}_schema": schema for name, (schema, _) in ALGORITHMS.items()}
 
 
 def register_configs() -> None:

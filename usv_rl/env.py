@@ -154,7 +154,7 @@ class USVEnv(EnvBase):
         self._path_length_m = torch.zeros(n, **f32)
         self._turns = torch.zeros(n, dtype=torch.int64, device=self.device)
         self._collisions = torch.zeros(n, dtype=torch.int64, device=self.device)
-        self._success = torch.zeros(n, dtype=torch.bool, device=self.device)
+        self._reached = torch.zeros(n, dtype=torch.bool, device=self.device)
         self._invalid_actions = torch.zeros(n, dtype=torch.int64, device=self.device)
         self._turn_direction = torch.zeros(n, **f32)  # sign of the last step's turn, 0 if none
 
@@ -192,6 +192,7 @@ class USVEnv(EnvBase):
             turns=Unbounded(shape=(n,), **i64),
             collisions=Unbounded(shape=(n,), **i64),
             invalid_actions=Unbounded(shape=(n,), **i64),
+            reached=Unbounded(shape=(n,), dtype=torch.bool, device=self.device),
             success=Unbounded(shape=(n,), dtype=torch.bool, device=self.device),
             turn_direction=Bounded(low=-1.0, high=1.0, shape=(n,), **f32),
             reward_terms=Composite(
@@ -244,7 +245,8 @@ class USVEnv(EnvBase):
             "path_length_m": self._path_length_m.clone(),
             "turns": self._turns.clone(),
             "collisions": self._collisions.clone(),
-            "success": self._success.clone(),
+            "reached": self._reached.clone(),
+            "success": self._reached & (self._collisions == 0),
             "invalid_actions": self._invalid_actions.clone(),
             "turn_direction": self._turn_direction.clone(),
             "reward_terms": terms,
@@ -318,7 +320,7 @@ class USVEnv(EnvBase):
         self._path_length_m = merge(torch.zeros_like(self._path_length_m), self._path_length_m)
         self._turns = merge(torch.zeros_like(self._turns), self._turns)
         self._collisions = merge(torch.zeros_like(self._collisions), self._collisions)
-        self._success = merge(torch.zeros_like(self._success), self._success)
+        self._reached = merge(torch.zeros_like(self._reached), self._reached)
         self._invalid_actions = merge(
             torch.zeros_like(self._invalid_actions), self._invalid_actions
         )
@@ -347,7 +349,7 @@ class USVEnv(EnvBase):
         x0, y0 = self._xy
         rest = (
             self._goal, self._sides, self._padding, self._turn_direction,
-            self._path_length_m, self._turns, self._collisions, self._success,
+            self._path_length_m, self._turns, self._collisions, self._reached,
         )  # fmt: skip
         if cfg.dynamics == Dynamics.kinematic:
             new = self._kinematic_outcome(x0, y0, self._heading, steer, speed, *rest)
@@ -367,7 +369,7 @@ class USVEnv(EnvBase):
         self._heading = new["heading"]
         self._turn_direction = new["turn_direction"]
         self._path_length_m, self._turns = new["path_length_m"], new["turns"]
-        self._collisions, self._success = new["collisions"], new["success"]
+        self._collisions, self._reached = new["collisions"], new["reached_goal"]
         ranges = self._ranges_now = self._ranges(new["x"], new["y"], new["lines"])
 
         n = self.n_boats

@@ -1,12 +1,18 @@
 """Greedy evaluation: one episode per boat, all boats at once, scored by the env's own counters.
 
-Every method (DDPG, A2C, A* sailed by a line-of-sight follower) is scored by this one function,
-so that reward, steps, path length and turns come from the same metric code.
+Every method (the learners, A* sailed by a line-of-sight follower) is scored by this one
+function, so that reward, steps, path length and turns come from the same metric code.
+
+An episode is a *success* when the boat reaches the goal without a single collision; a *reach*
+when it gets there at all (with ``env.collision=block`` a boat that pushed into an obstacle is
+stopped, charged, and may still arrive). Path length, ``path_ratio`` (path over the exact
+shortest-path bound of the episode's map) and turns are means over the successes.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import math
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -18,10 +24,13 @@ from torchrl.envs import TransformedEnv
 from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 
 from usv_rl.env import make_env
-from usv_rl.map_config import MapSource, map_from_config, map_pool
+from usv_rl.errors import UsvConfigError
+from usv_rl.map_config import map_pool
+from usv_rl.maps import Map
 from usv_rl.planners.visibility import shortest_path_length_m
 from usv_rl.plots import plot_paths, save_png
 
+COUNTER_KEYS = ("path_length_m", "turns", "collisions", "success", "reached", "invalid_actions")
 HELD_OUT = "held_out"  # the evaluation set of random maps no learner trained on
 
 EVAL_KEYS = (
@@ -29,9 +38,11 @@ EVAL_KEYS = (
     "map",
     "episodes",
     "success_rate",
+    "reach_rate",
     "avg_reward",
     "avg_steps",
     "path_length_m",
+    "path_ratio",
     "turns",
     "collisions",
     "invalid_actions",
@@ -49,6 +60,7 @@ def run_episodes(
         "reward": torch.zeros(n),
         "steps": torch.zeros(n, dtype=torch.int64),
         "success": torch.zeros(n, dtype=torch.bool),
+        "reached": torch.zeros(n, dtype=torch.bool),
         "path_length_m": torch.zeros(n),
         "turns": torch.zeros(n, dtype=torch.int64),
         "collisions": torch.zeros(n, dtype=torch.int64),
@@ -65,7 +77,7 @@ def run_episodes(
             positions.append(nxt["position"].clone())
             done = nxt["done"].reshape(n) & active
             results["reward"] += torch.where(active, nxt["reward"].reshape(n), 0.0)
-            for key in ("path_length_m", "turns", "collisions", "success", "invalid_actions"):
+            for key in COUNTER_KEYS:
                 results[key] = torch.where(active, nxt[key].reshape(n), results[key])
             results["steps"] = torch.where(active, nxt["step_count"].reshape(n), results["steps"])
             finished |= done
@@ -82,17 +94,43 @@ def _mean(values: np.ndarray) -> float | None:
     return float(np.mean(values)) if len(values) else None
 
 
-def summarize(per_boat: dict[str, Any], *, algorithm: str, map_name: str) -> dict[str, Any]:
-    """The eval.json record. Path length and turns are means over successful episodes only."""
+def episode_bounds_m(maps: Sequence[Map], episodes: int, clearance_cells: float) -> np.ndarray:
+    """The exact shortest-path length (m) of each episode's map (boat ``i`` sails
+    ``maps[i % len(maps)]``); NaN where a map has no path at that clearance."""
+    lengths: dict[int, float] = {}  # a set may repeat one map many times
+    for m in maps:
+        if id(m) not in lengths:
+            try:
+                lengths[id(m)] = shortest_path_length_m(m, clearance_cells)
+            except UsvConfigError:
+                lengths[id(m)] = math.nan
+    return np.array([lengths[id(maps[i % len(maps)])] for i in range(episodes)])
+
+
+def summarize(
+    per_boat: dict[str, Any],
+    *,
+    algorithm: str,
+    map_name: str,
+    bounds_m: np.ndarray | None = None,
+) -> dict[str, Any]:
+    """The eval.json record. Path length, path ratio (over ``bounds_m``, each episode's exact
+    bound) and turns are means over successful (collision-free) episodes only."""
     success = per_boat["success"].astype(bool)
+    ratio = None
+    if bounds_m is not None:
+        ratios = per_boat["path_length_m"][success] / np.asarray(bounds_m)[success]
+        ratio = _mean(ratios[np.isfinite(ratios)])
     return {
         "algorithm": algorithm,
         "map": map_name,
         "episodes": int(len(success)),
         "success_rate": float(success.mean()) if len(success) else 0.0,
+        "reach_rate": float(per_boat["reached"].mean()) if len(success) else 0.0,
         "avg_reward": float(per_boat["reward"].mean()),
         "avg_steps": float(per_boat["steps"].mean()),
         "path_length_m": _mean(per_boat["path_length_m"][success]),
+        "path_ratio": ratio,
         "turns": _mean(per_boat["turns"][success]),
         "collisions": float(per_boat["collisions"].mean()),
         "invalid_actions": float(per_boat["invalid_actions"].mean()),  # non-finite actions
@@ -153,7 +191,10 @@ def evaluate_policy_sets(
             set_cfg, batch_size=len(maps), maps=maps, seed=cfg.seed if seed is None else seed
         )
         per_boat = run_episodes(env, policy)
-        records[set_name] = summarize(per_boat, algorithm=algorithm, map_name=set_name)
+        bounds_m = episode_bounds_m(maps, len(maps), cfg.map.clearance_cells)
+        records[set_name] = summarize(
+            per_boat, algorithm=algorithm, map_name=set_name, bounds_m=bounds_m
+        )
         if run_dir is not None:
             picture = "trajectories_held_out.png" if set_name == HELD_OUT else "trajectories.png"
             fig = plot_paths(
@@ -184,17 +225,11 @@ def evaluate_agent_sets(cfg: Any, agent: Any, run_dir: str | Path | None = None)
     return evaluate_policy_sets(cfg, agent.greedy_policy, cfg.algo.name, run_dir)
 
 
-def training_map_bound_m(cfg: Any) -> float | None:
-    """The exact shortest-path length (m) of a fixed training map; None for random maps."""
-    if cfg.map.source == MapSource.random:
-        return None
-    return shortest_path_length_m(map_from_config(cfg.map), cfg.map.clearance_cells)
-
-
-def is_solved(record: dict[str, Any], budget: Any, shortest_m: float | None) -> bool:
-    """The learning target: success rate, path length over the lower bound, and turns."""
-    if record["success_rate"] < budget.solved_success_rate or record["path_length_m"] is None:
+def is_solved(record: dict[str, Any], budget: Any) -> bool:
+    """The learning target: collision-free success rate, mean path over the exact bound of each
+    episode's map, and turns."""
+    if record["success_rate"] < budget.solved_success_rate or record["path_ratio"] is None:
         return False
-    if shortest_m is not None and record["path_length_m"] > budget.solved_path_ratio * shortest_m:
+    if record["path_ratio"] > budget.solved_path_ratio:
         return False
     return record["turns"] <= budget.solved_max_turns

@@ -20,7 +20,7 @@ from usv_rl.env import ActionSpace, make_env
 from usv_rl.plots import figure_to_rgb, plot_paths
 
 ENV_ID = "usv_rl/USV-v0"
-INFO_KEYS = ("path_length_m", "turns", "collisions", "success", "invalid_actions")
+INFO_KEYS = ("path_length_m", "turns", "collisions", "success", "reached", "invalid_actions")
 
 
 class USVGymEnv(gym.Env):

@@ -6,8 +6,11 @@ Figure-4 paths, the maps and the exact shortest-path bounds of its sets. :func:`
 the records into ``table4.json``; :func:`write_tables` and :func:`write_figures` write the rest.
 
 Statistics: mean and Student-t 95% half-width over runs (seeds); ``ci95`` is null for one run,
-which is always the case for A* (deterministic, run once). Greedy path length and turns are means
-over successful episodes only (as in eval.json), so ``n`` counts the runs that reached the goal.
+which is always the case for A* (deterministic, run once). A success is an episode that reached
+the goal with no collision (``reach_rate`` counts arrivals after a collision too). Greedy path
+length, path ratio (over each map's exact bound) and turns are means over successful episodes
+only (as in eval.json), so ``n`` counts the runs with at least one success. Every method's row
+also carries its held-out success rate and path ratio (``held_out_*``).
 The paper reports reward and steps of training for the learners; for A*, which has no training,
 its numbers are set beside our greedy reward and steps.
 """
@@ -32,16 +35,27 @@ from usv_rl.plots import plot_curves, plot_paths, save_png
 
 
 class Method(StrEnum):
-    """The methods Table 4 compares."""
+    """The methods Table 4 can compare."""
 
     ddpg = "ddpg"
     a2c = "a2c"  # the paper's Actor-Critic
+    td3 = "td3"
+    sac = "sac"
+    ppo = "ppo"
     astar = "astar"  # planned, then sailed by the LOS follower
 
 
-LEARNERS = (Method.ddpg, Method.a2c)
+LEARNERS = (Method.ddpg, Method.a2c, Method.td3, Method.sac, Method.ppo)
 METHODS = tuple(Method)
-LABELS = {"ddpg": "DDPG", "a2c": "A2C (Actor-Critic)", "astar": "A*"}
+PAPER_METHODS = (Method.ddpg, Method.a2c, Method.astar)  # the paper's Table 4: the default
+LABELS = {
+    "ddpg": "DDPG",
+    "a2c": "A2C (Actor-Critic)",
+    "td3": "TD3",
+    "sac": "SAC",
+    "ppo": "PPO",
+    "astar": "A*",
+}
 PAPER_LABELS = {"ddpg": "DDPG, paper", "a2c": "Actor-Critic, paper", "astar": "A-star, paper"}
 TABLE_NAMES = ("table4.md", "table4.csv", "table4.json")
 
@@ -52,13 +66,18 @@ TRAIN_KEYS = ("train_avg_reward", "train_avg_steps")
 COLUMNS = (
     ("train_avg_reward", "avg reward (train)"),
     ("train_avg_steps", "avg steps (train)"),
-    ("success_rate", "success rate"),
+    ("success_rate", "success (no collision)"),
+    ("reach_rate", "reached"),
     ("avg_reward", "reward (greedy)"),
     ("avg_steps", "steps (greedy)"),
     ("path_length_m", "path length (m)"),
+    ("path_ratio", "path / bound"),
     ("turns", "turns"),
     ("collisions", "collisions"),
+    ("held_out_success_rate", "held-out success"),
+    ("held_out_path_ratio", "held-out path / bound"),
 )
+HELD_OUT_KEYS = {"held_out_success_rate": "success_rate", "held_out_path_ratio": "path_ratio"}
 # The paper's Table 4 (section 4), under the column each number belongs to here.
 PAPER_TABLE4 = {
     "ddpg": {
@@ -203,6 +222,9 @@ def aggregate(runs: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
             "shortest_path_length_m": _lower_bound(ordered, HELD_OUT),
         }
         table["generalisation"] = generalisation
+        for method in held:  # beside the training-map columns
+            for key, held_key in HELD_OUT_KEYS.items():
+                table[method][key] = generalisation[method][held_key]
     table["notes"] = {"statistics": CI_NOTE, "methods": list(groups)}
     return table
 
@@ -250,7 +272,8 @@ def table_markdown(table: Mapping[str, Any]) -> str:
     """table4.md: the main table beside the paper's numbers, and the held-out section."""
 
     def render(section: Mapping[str, Any], paper: Mapping[str, Any] | None) -> list[str]:
-        columns = [c for c in COLUMNS if paper is not None or c[0] not in TRAIN_KEYS]
+        main = paper is not None  # the held-out section has no training or held-out columns
+        columns = [c for c in COLUMNS if main or c[0] not in (*TRAIN_KEYS, *HELD_OUT_KEYS)]
         lines = [
             "| method | runs | " + " | ".join(title for _, title in columns) + " |",
             "|" + "---|" * (len(columns) + 2),
@@ -322,7 +345,7 @@ def write_tables(table: Mapping[str, Any], out_dir: str | Path) -> list[Path]:
 
 
 def _figure_run(group: Sequence[dict[str, Any]], set_name: str) -> dict[str, Any] | None:
-    """The run whose greedy path Figure 4 shows: the lowest seed that reached the goal."""
+    """The run whose greedy path Figure 4 shows: the lowest seed with a success."""
     having = [run for run in group if set_name in run["eval"]]
     for run in having:
         if (run["eval"][set_name].get("success_rate") or 0) > 0:

@@ -3,7 +3,8 @@
 Each term is returned on its own so that logs can show what drove learning:
 
 - ``goal``: ``goal`` when the boat reaches the goal this step (paper: +100).
-- ``collision``: ``collision`` when the move hit an obstacle or the border (paper: -2).
+- ``collision``: ``collision`` when the move hit an obstacle or the border (paper: -2; the
+  default -5 costs more than a turn start, so cutting a corner never pays over one more turn).
 - ``distance``: ``sign`` mode (paper): ``+distance`` if the distance to the goal shrank,
   ``-distance`` if it grew; ``potential`` mode: ``distance * (d_before - d_after) / step_cells``,
   a potential-based shaping whose sum over an episode telescopes, so it cannot be farmed.
@@ -56,7 +57,7 @@ class RewardConfig:
 
     name: str = "shaped"
     goal: float = ranged(100.0)
-    collision: float = ranged(-2.0)
+    collision: float = ranged(-5.0)  # paper: -2; above a turn start, so no corner pays
     distance: float = ranged(1.0)
     distance_mode: DistanceMode = DistanceMode.potential
     yaw: float = ranged(0.5)

@@ -54,7 +54,7 @@ def make_step_functions(
     step_cells = float(kinematic_params.step_cells)
 
     def outcome(x0, y0, x1, y1, new_heading, heading_change, travelled_m, goal, sides, padding,
-                last_turn_direction, path_length_m, turns, collisions, success):  # fmt: skip
+                last_turn_direction, path_length_m, turns, collisions, reached_goal):  # fmt: skip
         outside = (x1 < 0) | (y1 < 0) | (x1 > width) | (y1 > height)
         collided = outside | segment_hits_sides(x0, y0, x1, y1, sides, padding)
         if block_on_collision:  # the move is undone; the heading change stays
@@ -95,7 +95,7 @@ def make_step_functions(
             "path_length_m": path_length_m + travelled_m,
             "turns": turns + new_turn.long(),
             "collisions": collisions + collided.long(),
-            "success": success | reached,
+            "reached_goal": reached_goal | reached,
             "lines": ray_lines(new_heading, n_rays),
         }
 

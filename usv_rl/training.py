@@ -2,9 +2,11 @@
 
 Each iteration collects ``frames_per_batch`` frames from N boats, lets the agent learn from them
 and logs the episodes that finished; every ``budget.eval_every`` iterations a greedy check on the
-training map may stop training (``budget.stop_when_solved``). Checkpoints are written every
-``budget.checkpoint_every`` iterations, at the end, and on Ctrl-C / SIGTERM / SIGHUP (the MLflow
-run is then marked KILLED). The run ends with the final greedy evaluation (``eval.json``).
+training map may stop training (``budget.stop_when_solved``), and so do ``budget.max_episodes``
+and ``budget.max_minutes`` of training time (summed over the sessions of a resumed run).
+Checkpoints are written every ``budget.checkpoint_every`` iterations, at the end, and on Ctrl-C /
+SIGTERM / SIGHUP (the MLflow run is then marked KILLED). The run ends with the final greedy
+evaluation (``eval.json``).
 
 Nothing is counted twice. A checkpoint counts only iterations whose learning finished; the
 metrics of the iterations since the last checkpoint go to MLflow together with the next one, so
@@ -37,12 +39,7 @@ from usv_rl.algos.common import whole_batches
 from usv_rl.checkpoint import CHECKPOINT_NAME, RunLock, load_checkpoint, save_checkpoint
 from usv_rl.env import make_env
 from usv_rl.errors import UsvConfigError
-from usv_rl.evaluation import (
-    evaluate_agent_sets,
-    greedy_check,
-    is_solved,
-    training_map_bound_m,
-)
+from usv_rl.evaluation import evaluate_agent_sets, greedy_check, is_solved
 from usv_rl.jsonfile import write_json
 from usv_rl.plots import plot_curves, save_png
 from usv_rl.rewards import REWARD_TERMS
@@ -62,6 +59,7 @@ EPISODE_KEYS = (
     "turns",
     "collisions",
     "success",
+    "reached",
     "invalid_actions",
 )
 HISTORY_KEYS = ("episode_reward", "step_count", "success")  # per training episode, checkpointed
@@ -93,11 +91,11 @@ class Run:
     bar: tqdm
     counters: dict[str, Any]
     history: dict[str, list[float]]
-    bound_m: float | None  # the training map's exact shortest path (the path target)
     locks: list[RunLock]  # this run's folder, the folder resumed from, the MLflow run
     resumed: bool  # a resumed run logs no (metric, step) MLflow already has
     pending: list[tuple[dict[str, float], int]] = field(default_factory=list)
     started_s: float = field(default_factory=time.perf_counter)
+    prior_s: float = 0.0  # training time (s) of the sessions before a resume
     recent_success: deque = field(default_factory=lambda: deque(maxlen=RECENT_EPISODES))
     recent_return: deque = field(default_factory=lambda: deque(maxlen=RECENT_EPISODES))
     last_logged: dict[str, int] = field(default_factory=dict)  # metric -> step (resumed runs)
@@ -177,9 +175,12 @@ def train(cfg: Any, run_dir: str | Path, overrides: Sequence[str] = ()) -> Train
             check_due = budget.eval_every and counters["iteration"] % budget.eval_every == 0
             if check_due and check_greedy(run) and budget.stop_when_solved:
                 break
+            counters["train_s"] = run.prior_s + time.perf_counter() - run.started_s
             if counters["iteration"] % budget.checkpoint_every == 0:
                 run.save()
             if budget.max_episodes and counters["episodes"] >= budget.max_episodes:
+                break
+            if budget.max_minutes and counters["train_s"] >= 60.0 * budget.max_minutes:
                 break
         run.collector.shutdown()
         run.save()
@@ -222,7 +223,7 @@ def set_up(cfg: Any, run_dir: Path, overrides: list[str]) -> Run:
         state = claim(cfg, run_dir, locks)
         env = make_env(cfg, batch_size=cfg.algo.num_envs, seed=cfg.seed)
         agent = make_agent(cfg.algo, env)
-        counters: dict[str, Any] = {"iteration": 0, "frames": 0, "episodes": 0}
+        counters: dict[str, Any] = {"iteration": 0, "frames": 0, "episodes": 0, "train_s": 0.0}
         history: dict[str, list[float]] = {key: [] for key in HISTORY_KEYS}
         if state is not None:
             restore_agent(agent, state["agent"], cfg.resume)
@@ -250,13 +251,13 @@ def set_up(cfg: Any, run_dir: Path, overrides: list[str]) -> Run:
         config_path.write_text(OmegaConf.to_yaml(cfg, resolve=True))
         logger.log_artifact(config_path)
 
-        total_frames = whole_batches(budget.total_frames, cfg.algo.frames_per_batch)
+        frames = budget.total_frames or cfg.algo.total_frames
+        total_frames = whole_batches(frames, cfg.algo.frames_per_batch)
         collector = agent.make_collector(
             env, total_frames=max(total_frames - counters["frames"], 0), warmup=state is None
         )
         logger.set_tags({CHECKPOINT_TAG: str(run_dir / CHECKPOINT_NAME)})  # resume=<run id>
         bar = tqdm(total=total_frames, initial=counters["frames"], unit="frame", smoothing=0.1)
-        bound_m = training_map_bound_m(cfg) if budget.eval_every else None
     except BaseException:
         if logger is not None:
             logger.end("FAILED")
@@ -264,8 +265,8 @@ def set_up(cfg: Any, run_dir: Path, overrides: list[str]) -> Run:
             lock.release()
         raise
     run = Run(
-        cfg, run_dir, overrides, agent, collector, logger, bar, counters, history, bound_m,
-        locks, resumed=state is not None,
+        cfg, run_dir, overrides, agent, collector, logger, bar, counters, history, locks,
+        resumed=state is not None, prior_s=float(counters.get("train_s", 0.0)),
     )  # fmt: skip
     for metrics, step in (state or {}).get("pending_metrics", []):
         run.log(metrics, step)  # what the checkpoint held for MLflow, less what MLflow has
@@ -360,7 +361,7 @@ def check_greedy(run: Run) -> bool:
     record = greedy_check(run.cfg, run.agent.greedy_policy, run.cfg.algo.name)
     run.bar.write(greedy_line(record, frames))
     run.log({f"greedy/{k}": v for k, v in record.items() if isinstance(v, int | float)}, frames)
-    if "solved_at_frames" in run.counters or not is_solved(record, run.cfg.budget, run.bound_m):
+    if "solved_at_frames" in run.counters or not is_solved(record, run.cfg.budget):
         return False
     run.counters["solved_at_frames"] = frames
     run.counters["solved_at_s"] = round(time.perf_counter() - run.started_s, 1)
@@ -374,11 +375,17 @@ def greedy_line(record: dict[str, Any], frames: int) -> str:
 
 
 def record_line(record: dict[str, Any]) -> str:
-    """Success rate, mean path length and turns of an eval.json record."""
-    path, turns = record["path_length_m"], record["turns"]
+    """Success (collision-free) and reach rates, mean path length and ratio, turns of an
+    eval.json record."""
+    path, ratio, turns = record["path_length_m"], record.get("path_ratio"), record["turns"]
     path_text = "-" if path is None else f"{path:.0f} m"
+    if path is not None and ratio is not None:
+        path_text += f" (x{ratio:.3f} the bound)"
     turns_text = "-" if turns is None else f"{turns:.1f}"
-    return f"success {record['success_rate']:.2f}, path {path_text}, turns {turns_text}"
+    return (
+        f"success {record['success_rate']:.2f} (reached {record.get('reach_rate', 0):.2f}),"
+        f" path {path_text}, turns {turns_text}"
+    )
 
 
 def finish(run: Run) -> TrainResult:

@@ -7,3 +7,6 @@ seeds: [0, 1]
 algo_options:
   ddpg: ddpg_smoke
   a2c: a2c_smoke
+  td3: td3_smoke
+  sac: sac_smoke
+  ppo: ppo_smoke

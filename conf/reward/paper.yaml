@@ -1,8 +1,9 @@
-# The paper's five terms, literally (section 3.2.2): goal +100, collision -2 and distance +-1 as
-# in the default, the angle terms cos(alpha) and cos(dpsi) without offsets, no step or turn cost.
+# The paper's five terms, literally (section 3.2.2): goal +100 as in the default, collision -2,
+# distance +-1, the angle terms cos(alpha) and cos(dpsi) without offsets, no step or turn cost.
 # Note: cos(dpsi) >= cos(30 deg) ~ 0.87, so circling earns ~+0.9 a step and out-earns reaching
 # the goal over 500 steps.
 name: paper
+collision: -2.0
 distance_mode: sign
 yaw: 1.0
 yaw_offset: 0.0

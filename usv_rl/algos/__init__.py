@@ -1,4 +1,5 @@
-"""Learners: one module of builders each (``ddpg``, ``a2c``), and the agent the loop drives.
+"""Learners: one module of builders each (``ddpg``, ``td3``, ``sac``, ``a2c``, ``ppo``; what
+they share in ``replay``, on-policy pieces in ``a2c``, ``common``), and the agent the loop drives.
 
 :func:`make_agent` returns an :class:`Agent`, whatever the algorithm: the training loop
 (:mod:`usv_rl.training`) and the evaluation need nothing else from a learner.
@@ -17,6 +18,9 @@ from torchrl.envs import EnvBase
 
 from usv_rl.algos.a2c import A2CAgent, A2CConfig
 from usv_rl.algos.ddpg import DDPGAgent, DDPGConfig
+from usv_rl.algos.ppo import PPOAgent, PPOConfig
+from usv_rl.algos.sac import SACAgent, SACConfig
+from usv_rl.algos.td3 import TD3Agent, TD3Config
 from usv_rl.errors import UsvConfigError
 from usv_rl.fields import as_schema
 
@@ -24,6 +28,9 @@ from usv_rl.fields import as_schema
 ALGORITHMS: dict[str, tuple[type, type]] = {
     "ddpg": (DDPGConfig, DDPGAgent),
     "a2c": (A2CConfig, A2CAgent),
+    "td3": (TD3Config, TD3Agent),
+    "sac": (SACConfig, SACAgent),
+    "ppo": (PPOConfig, PPOAgent),
 }
 
 

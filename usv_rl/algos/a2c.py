@@ -5,15 +5,10 @@ state-value ``ValueOperator`` of the same sizes as DDPG's networks, ``A2CLoss`` 
 bonus, and generalised advantage estimation (``GAE``) on every collected ``[num_envs, T]`` batch.
 A2C is on-policy: each batch is used for ``updates_per_batch`` gradient steps, then dropped.
 
-The policy follows the env's action spec:
-
-* ``Bounded`` (``env.action_space=continuous``): MLP -> (loc, scale) with ``NormalParamExtractor``
-  (scale through a biased softplus, ``init_scale`` where the network outputs 0) -> ``TanhNormal``
-  squashed onto the action box. Its deterministic action is ``tanh(loc)`` mapped onto the box.
-  ``TanhNormal`` has no closed-form entropy, so ``A2CLoss`` estimates it from
-  ``samples_mc_entropy`` samples.
-* ``Categorical`` (``env=discrete5``): MLP -> logits -> ``torch.distributions.Categorical`` over
-  the action indices; its deterministic action is the argmax.
+The policy follows the env's action spec (:func:`usv_rl.algos.common.make_stochastic_actor`):
+``TanhNormal`` on the continuous action, categorical on ``env=discrete5``. ``TanhNormal`` has no
+closed-form entropy, so ``A2CLoss`` estimates it from ``samples_mc_entropy`` samples. PPO
+(:mod:`usv_rl.algos.ppo`) shares the schema's fields, the networks, GAE and the agent.
 
 Per batch, with ``V`` the critic, ``d`` = ``("next", "done")`` and ``term`` = ``terminated``::
 
@@ -27,25 +22,27 @@ Per batch, with ``V`` the critic, ``d`` = ``("next", "done")`` and ``term`` = ``
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from enum import StrEnum
 from typing import Any
 
 import torch
 from tensordict import TensorDictBase
-from tensordict.nn import NormalParamExtractor, TensorDictModule, TensorDictModuleBase
 from torch import nn
 from torchrl.collectors import Collector
-from torchrl.data import Bounded, Categorical, TensorSpec
+from torchrl.data import TensorSpec
 from torchrl.envs import EnvBase
-from torchrl.envs.utils import ExplorationType, set_exploration_type
-from torchrl.modules import ProbabilisticActor, TanhNormal, ValueOperator
-from torchrl.objectives import A2CLoss, ValueEstimators
+from torchrl.modules import ProbabilisticActor, ValueOperator
+from torchrl.objectives import A2CLoss, ClipPPOLoss, ValueEstimators
 
 import usv_rl.algos.common as common
 from usv_rl.errors import UsvConfigError
 from usv_rl.fields import check_fields, ranged
+
+# The transition, and the log-probability of the action under the policy that collected it
+# (the ProbabilisticActor's ``action_log_prob``: PPO's ratio needs it; A2C does not read it).
+ON_POLICY_KEYS = (*common.TRANSITION_KEYS, "action_log_prob")
 
 
 class CriticLoss(StrEnum):
@@ -57,32 +54,33 @@ class CriticLoss(StrEnum):
 
 
 @dataclass
-class A2CConfig:
-    """A2C hyperparameters (Hydra node ``algo``); sizes and learning rate as the paper's DDPG."""
+class OnPolicyConfig:
+    """What A2C and PPO share (Hydra node ``algo``): DDPG's network sizes, hundreds of boats
+    per batch, GAE (README, "Learners": how these defaults were found)."""
 
     name: str = "a2c"
     # networks: actor 19 -> 256 -> 256 -> 2 x (loc, scale) or 5 logits; critic 19 -> 256 -> 256 -> 1
     hidden_sizes: list[int] = ranged(factory=lambda: [256, 256], ge=1)
     activation: common.Activation = common.Activation.tanh
-    init_scale: float = ranged(1.0, gt=0)  # policy std (before tanh) where the scale output is 0
+    init_scale: float = ranged(0.3, gt=0)  # policy std (before tanh) where the scale output is 0
     min_scale: float = ranged(1e-4, gt=0)  # lower bound of that std
     # optimisation: one Adam over actor and critic
     lr: float = ranged(1e-3, gt=0)  # the paper's learning rate (section 3.2.3)
     anneal_lr: bool = False  # decay lr linearly to 0 over lr_annealing_frames
     lr_annealing_frames: int = ranged(1_000_000, ge=1)
     max_grad_norm: float | None = ranged(0.5, gt=0)  # L2 clip over all parameters; None: none
-    updates_per_batch: int = ranged(1, ge=1)  # gradient steps on each whole batch (1 = A2C)
     # loss
     gamma: float = ranged(0.99, gt=0, le=1)
     gae_lambda: float = ranged(0.95, gt=0, le=1)
     normalize_advantage: bool = True  # standardise the advantages of each batch
-    entropy_coef: float = ranged(0.01, ge=0)
+    entropy_coef: float = ranged(0.001, ge=0)
     critic_coef: float = ranged(0.5, ge=0)
     critic_loss: CriticLoss = CriticLoss.l2
     samples_mc_entropy: int = ranged(1, ge=1)  # Monte-Carlo samples for the TanhNormal entropy
     # collection: on-policy, no replay
-    num_envs: int = ranged(16, ge=1)
-    frames_per_batch: int = ranged(1024, ge=1)  # 64 steps per boat per batch
+    total_frames: int = ranged(2_000_000, ge=1)  # frames to train for, unless budget.total_frames
+    num_envs: int = ranged(256, ge=1)
+    frames_per_batch: int = ranged(2048, ge=1)  # 8 steps per boat per batch
     init_random_frames: int = ranged(0, ge=0)  # uniform-random warm-up frames (no learning)
 
     def __post_init__(self) -> None:
@@ -94,42 +92,20 @@ class A2CConfig:
             )
 
 
-def make_actor(cfg: A2CConfig, obs_dim: int, action_spec: TensorSpec) -> ProbabilisticActor:
+@dataclass
+class A2CConfig(OnPolicyConfig):
+    """A2C hyperparameters (Hydra node ``algo``)."""
+
+    name: str = "a2c"
+    updates_per_batch: int = ranged(1, ge=1)  # gradient steps on each whole batch (1 = A2C)
+
+
+def make_actor(cfg: OnPolicyConfig, obs_dim: int, action_spec: TensorSpec) -> ProbabilisticActor:
     """pi(a|s): TanhNormal on a Bounded action spec, Categorical on a Categorical one."""
-    if isinstance(action_spec, Bounded):
-        low, high = common.action_bounds(action_spec, "A2C")
-        scale_mapping = f"biased_softplus_{cfg.init_scale!r}_{cfg.min_scale!r}"
-        net = nn.Sequential(
-            common.mlp(cfg.hidden_sizes, cfg.activation, obs_dim, 2 * low.numel()),
-            NormalParamExtractor(scale_mapping=scale_mapping, scale_lb=cfg.min_scale),
-        )
-        module = TensorDictModule(net, in_keys=["observation"], out_keys=["loc", "scale"])
-        return ProbabilisticActor(
-            module,
-            in_keys=["loc", "scale"],
-            spec=Bounded(low=low, high=high, shape=low.shape),
-            distribution_class=TanhNormal,
-            distribution_kwargs={"low": low, "high": high, "tanh_loc": False},
-            return_log_prob=True,
-            default_interaction_type=ExplorationType.RANDOM,
-        )
-    if isinstance(action_spec, Categorical):
-        n = int(action_spec.n)
-        net = common.mlp(cfg.hidden_sizes, cfg.activation, obs_dim, n)
-        module = TensorDictModule(net, in_keys=["observation"], out_keys=["logits"])
-        return ProbabilisticActor(
-            module,
-            in_keys=["logits"],
-            spec=Categorical(n=n, shape=(), dtype=action_spec.dtype),
-            distribution_class=torch.distributions.Categorical,
-            return_log_prob=True,
-            default_interaction_type=ExplorationType.RANDOM,
-        )
-    kind = type(action_spec).__name__
-    raise UsvConfigError(f"env.action_space: A2C needs a Bounded or Categorical spec, got {kind}")
+    return common.make_stochastic_actor(cfg, obs_dim, action_spec, "A2C")
 
 
-def make_critic(cfg: A2CConfig, obs_dim: int) -> ValueOperator:
+def make_critic(cfg: OnPolicyConfig, obs_dim: int) -> ValueOperator:
     """V(s): ``observation`` -> 256 -> 256 -> 1 ``state_value``."""
     return ValueOperator(
         common.mlp(cfg.hidden_sizes, cfg.activation, obs_dim, 1), in_keys=["observation"]
@@ -147,17 +123,23 @@ def make_loss(cfg: A2CConfig, actor: ProbabilisticActor, critic: ValueOperator) 
         critic_coeff=cfg.critic_coef,
         loss_critic_type=str(cfg.critic_loss),
     )
+    add_gae(loss, cfg)
+    return loss
+
+
+def add_gae(loss: A2CLoss | ClipPPOLoss, cfg: OnPolicyConfig) -> None:
+    """Give the loss its GAE estimator (advantages standardised over the batch when
+    ``normalize_advantage``)."""
     loss.make_value_estimator(
         ValueEstimators.GAE,
         gamma=cfg.gamma,
         lmbda=cfg.gae_lambda,
         average_gae=cfg.normalize_advantage,
     )
-    return loss
 
 
 @torch.no_grad()
-def compute_advantage(loss: A2CLoss, batch: TensorDictBase) -> TensorDictBase:
+def compute_advantage(loss: A2CLoss | ClipPPOLoss, batch: TensorDictBase) -> TensorDictBase:
     """Write ``advantage``, ``value_target`` and ``state_value`` into a ``[N, T]`` batch (GAE)."""
     if batch.ndim != 2:
         raise ValueError(f"expected a [num_envs, T] batch, got batch_size {tuple(batch.shape)}")
@@ -165,22 +147,26 @@ def compute_advantage(loss: A2CLoss, batch: TensorDictBase) -> TensorDictBase:
     return loss.value_estimator(batch, params=params, target_params=params)
 
 
-def make_optimizer(cfg: A2CConfig, loss: A2CLoss) -> torch.optim.Adam:
+def make_optimizer(cfg: OnPolicyConfig, loss: A2CLoss | ClipPPOLoss) -> torch.optim.Adam:
     """One Adam over the actor's and the critic's parameters."""
     return torch.optim.Adam(loss.parameters(), lr=cfg.lr)
 
 
-def learning_rate(cfg: A2CConfig, frames: int) -> float:
+def learning_rate(cfg: OnPolicyConfig, frames: int) -> float:
     """``lr``, or with ``anneal_lr`` decayed linearly to 0 at ``lr_annealing_frames``."""
     if not cfg.anneal_lr:
         return cfg.lr
     return cfg.lr * max(0.0, 1.0 - frames / cfg.lr_annealing_frames)
 
 
-def a2c_update(
-    batch: TensorDictBase, loss: A2CLoss, optimizer: torch.optim.Optimizer, cfg: A2CConfig
+def gradient_step(
+    batch: TensorDictBase,
+    loss: A2CLoss | ClipPPOLoss,
+    optimizer: torch.optim.Optimizer,
+    cfg: OnPolicyConfig,
 ) -> dict[str, float]:
-    """One gradient step on the whole batch (which already holds its advantages)."""
+    """One gradient step on a batch that already holds its advantages (A2C: the whole batch;
+    PPO: a minibatch)."""
     loss_td = loss(batch)
     total = loss_td["loss_objective"] + loss_td["loss_critic"]
     if "loss_entropy" in loss_td:
@@ -192,39 +178,26 @@ def a2c_update(
     grad_norm = nn.utils.clip_grad_norm_(params, max_norm)  # the norm before clipping
     optimizer.step()
     stats = {k: float(v.detach()) for k, v in loss_td.items() if k.startswith("loss_")}
-    if "entropy" in loss_td:
-        stats["entropy"] = float(loss_td["entropy"])
+    for key in ("entropy", "clip_fraction", "kl_approx"):  # the last two: PPO's
+        if key in loss_td:
+            stats[key] = float(loss_td[key])
     stats["loss"] = float(total.detach())
     stats["grad_norm"] = float(grad_norm)
     return stats
 
 
-class GreedyPolicy(TensorDictModuleBase):
-    """An actor run under ``ExplorationType.DETERMINISTIC``: tanh(loc) or argmax(logits)."""
+class OnPolicyAgent:
+    """An :class:`usv_rl.algos.Agent` that computes GAE on every batch, takes the learner's
+    :meth:`gradient_steps` on it and drops it. ``build_loss`` makes the learner's loss."""
 
-    def __init__(self, actor: ProbabilisticActor) -> None:
-        super().__init__()
-        self.actor = actor
-        self.in_keys = list(actor.in_keys)
-        self.out_keys = list(actor.out_keys)
-
-    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
-        """The actor's deterministic action, whatever exploration context the caller is in."""
-        with set_exploration_type(ExplorationType.DETERMINISTIC):
-            return self.actor(tensordict)
-
-
-class A2CAgent:
-    """The pieces above wired together as an :class:`usv_rl.algos.Agent` for the training loop."""
-
-    def __init__(self, cfg: A2CConfig, env: EnvBase) -> None:
+    def __init__(self, cfg: OnPolicyConfig, env: EnvBase, build_loss: Callable) -> None:
         self.cfg = cfg
         obs_dim = env.observation_spec["observation"].shape[-1]
         self.actor = make_actor(cfg, obs_dim, env.action_spec)
         self.critic = make_critic(cfg, obs_dim)
-        self.loss = make_loss(cfg, self.actor, self.critic)
+        self.loss = build_loss(cfg, self.actor, self.critic)
         self.optimizer = make_optimizer(cfg, self.loss)
-        self.greedy_policy = GreedyPolicy(self.actor)
+        self.greedy_policy = common.GreedyPolicy(self.actor)
         self._random_frames = cfg.init_random_frames
 
     @property
@@ -240,22 +213,22 @@ class A2CAgent:
         )
 
     def learn(self, batch: TensorDictBase, frames: int) -> dict[str, float]:
-        """GAE on the batch, then ``updates_per_batch`` gradient steps on all of it."""
+        """GAE on the batch, then the learner's gradient steps on it."""
         lr = learning_rate(self.cfg, frames)
         for group in self.optimizer.param_groups:
             group["lr"] = lr
         stats = {"lr": lr}
         if frames - batch.numel() < self._random_frames:  # collected by the random policy
             return stats
-        data = compute_advantage(self.loss, batch.select(*common.TRANSITION_KEYS))
+        data = compute_advantage(self.loss, batch.select(*ON_POLICY_KEYS))
         stats["advantage_abs"] = float(data["advantage"].abs().mean())
         stats["value"] = float(data["state_value"].mean())
         stats["value_target"] = float(data["value_target"].mean())
-        updates = [
-            a2c_update(data, self.loss, self.optimizer, self.cfg)
-            for _ in range(self.cfg.updates_per_batch)
-        ]
-        return {**stats, **common.mean_stats(updates)}
+        return {**stats, **common.mean_stats(self.gradient_steps(data))}
+
+    def gradient_steps(self, data: TensorDictBase) -> list[dict[str, float]]:
+        """The gradient steps on a batch with its advantages; each learner defines its own."""
+        raise NotImplementedError(type(self).__name__)
 
     def state_dict(self) -> dict[str, Any]:
         """Actor and critic parameters and the optimiser state."""
@@ -265,3 +238,17 @@ class A2CAgent:
         """Restore what :meth:`state_dict` saved."""
         self.loss.load_state_dict(state["loss"])
         self.optimizer.load_state_dict(state["optimizer"])
+
+
+class A2CAgent(OnPolicyAgent):
+    """A2C: ``updates_per_batch`` gradient steps on each whole batch."""
+
+    def __init__(self, cfg: A2CConfig, env: EnvBase) -> None:
+        super().__init__(cfg, env, make_loss)
+
+    def gradient_steps(self, data: TensorDictBase) -> list[dict[str, float]]:
+        """``updates_per_batch`` steps on all of the batch."""
+        return [
+            gradient_step(data, self.loss, self.optimizer, self.cfg)
+            for _ in range(self.cfg.updates_per_batch)
+        ]

@@ -1,4 +1,5 @@
-"""What every learner shares: MLPs, action bounds, the collector, transition keys, averages."""
+"""What every learner shares: MLPs, action bounds, the stochastic actor, the collector,
+transition keys, averages."""
 
 from __future__ import annotations
 
@@ -7,12 +8,14 @@ from enum import StrEnum
 from typing import Any
 
 import torch
+from tensordict import TensorDictBase
+from tensordict.nn import NormalParamExtractor, TensorDictModule, TensorDictModuleBase
 from torch import nn
 from torchrl.collectors import Collector
-from torchrl.data import Bounded, TensorSpec
+from torchrl.data import Bounded, Categorical, TensorSpec
 from torchrl.envs import EnvBase
-from torchrl.envs.utils import ExplorationType
-from torchrl.modules import MLP
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+from torchrl.modules import MLP, ProbabilisticActor, TanhNormal
 
 from usv_rl.errors import UsvConfigError
 
@@ -72,6 +75,69 @@ def action_bounds(action_spec: TensorSpec, learner: str) -> tuple[torch.Tensor, 
     return low, high
 
 
+def make_stochastic_actor(
+    cfg: Any, obs_dim: int, action_spec: TensorSpec, learner: str
+) -> ProbabilisticActor:
+    """pi(a|s) of the stochastic learners (A2C, PPO, SAC) from ``cfg.hidden_sizes``,
+    ``activation``, ``init_scale`` and ``min_scale``.
+
+    * ``Bounded`` (``env.action_space=continuous``): MLP -> (loc, scale) with
+      ``NormalParamExtractor`` (scale through a biased softplus, ``init_scale`` where the network
+      outputs 0) -> ``TanhNormal`` squashed onto the action box; its deterministic action is
+      ``tanh(loc)`` mapped onto the box.
+    * ``Categorical`` (``env=discrete5``): MLP -> logits -> a categorical over the indices; its
+      deterministic action is the argmax.
+    """
+    if isinstance(action_spec, Bounded):
+        low, high = action_bounds(action_spec, learner)
+        scale_mapping = f"biased_softplus_{cfg.init_scale!r}_{cfg.min_scale!r}"
+        net = nn.Sequential(
+            mlp(cfg.hidden_sizes, cfg.activation, obs_dim, 2 * low.numel()),
+            NormalParamExtractor(scale_mapping=scale_mapping, scale_lb=cfg.min_scale),
+        )
+        module = TensorDictModule(net, in_keys=["observation"], out_keys=["loc", "scale"])
+        return ProbabilisticActor(
+            module,
+            in_keys=["loc", "scale"],
+            spec=Bounded(low=low, high=high, shape=low.shape),
+            distribution_class=TanhNormal,
+            distribution_kwargs={"low": low, "high": high, "tanh_loc": False},
+            return_log_prob=True,
+            default_interaction_type=ExplorationType.RANDOM,
+        )
+    if isinstance(action_spec, Categorical):
+        n = int(action_spec.n)
+        net = mlp(cfg.hidden_sizes, cfg.activation, obs_dim, n)
+        module = TensorDictModule(net, in_keys=["observation"], out_keys=["logits"])
+        return ProbabilisticActor(
+            module,
+            in_keys=["logits"],
+            spec=Categorical(n=n, shape=(), dtype=action_spec.dtype),
+            distribution_class=torch.distributions.Categorical,
+            return_log_prob=True,
+            default_interaction_type=ExplorationType.RANDOM,
+        )
+    kind = type(action_spec).__name__
+    raise UsvConfigError(
+        f"env.action_space: {learner} needs a Bounded or Categorical spec, got {kind}"
+    )
+
+
+class GreedyPolicy(TensorDictModuleBase):
+    """An actor run under ``ExplorationType.DETERMINISTIC``: tanh(loc) or argmax(logits)."""
+
+    def __init__(self, actor: ProbabilisticActor) -> None:
+        super().__init__()
+        self.actor = actor
+        self.in_keys = list(actor.in_keys)
+        self.out_keys = list(actor.out_keys)
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        """The actor's deterministic action, whatever exploration context the caller is in."""
+        with set_exploration_type(ExplorationType.DETERMINISTIC):
+            return self.actor(tensordict)
+
+
 def whole_batches(frames: int, frames_per_batch: int) -> int:
     """``frames`` rounded up to whole collector batches (what the collector collects anyway;
     asking for exactly that spares its warning)."""
@@ -104,6 +170,11 @@ def make_collector(
 
 
 def mean_stats(updates: Sequence[Mapping[str, float]]) -> dict[str, float]:
-    """Each statistic averaged over the gradient steps of one batch."""
+    """Each statistic averaged over the gradient steps of one batch that have it (TD3's actor
+    loss: every ``policy_delay``-th step)."""
     keys = {key for update in updates for key in update}
-    return {key: sum(u[key] for u in updates) / len(updates) for key in sorted(keys)}
+    means = {}
+    for key in sorted(keys):
+        values = [u[key] for u in updates if key in u]
+        means[key] = sum(values) / len(values)
+    return means

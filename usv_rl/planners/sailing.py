@@ -20,7 +20,7 @@ from omegaconf import OmegaConf
 
 from usv_rl.env import DISCRETE5_STEER, ActionSpace, make_env
 from usv_rl.errors import UsvConfigError
-from usv_rl.evaluation import run_episodes, summarize
+from usv_rl.evaluation import episode_bounds_m, run_episodes, summarize
 from usv_rl.fields import as_schema, check_fields, ranged
 from usv_rl.map_config import MapSource, map_from_config, map_pool
 from usv_rl.maps import Map
@@ -114,7 +114,12 @@ def plan_and_sail(
     )
     per_boat = run_episodes(env, follower)
 
-    record = summarize(per_boat, algorithm=str(planner.name), map_name=map_label(cfg, maps))
+    record = summarize(
+        per_boat,
+        algorithm=str(planner.name),
+        map_name=map_label(cfg, maps),
+        bounds_m=episode_bounds_m(maps, len(maps), cfg.map.clearance_cells),
+    )
     record.update(
         {
             "planning_time_ms": float(statistics.median(times_ms)),

@@ -1,0 +1,14 @@
+# @package _global_
+# The tuning sweep every learner gets (README, "Fair tuning"): 2 x 2 = 4 configurations of
+# its learning rate and its policy's starting spread, on the tuning seed 100 (Table 4 reports seeds 0-4), default reward and budget:
+#   usv-train -m +experiment=tune_ppo
+#   python benchmarks/bench_tuning.py outputs/multirun/<that sweep's folder>
+defaults:
+  - override /algo: ppo
+
+seed: 100
+hydra:
+  sweeper:
+    params:
+      algo.lr: 1e-3,3e-4
+      algo.init_scale: 0.3,1.0

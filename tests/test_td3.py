@@ -1,0 +1,127 @@
+"""TD3: the twin-critic target with clipped target-policy noise, the actor loss and the delayed
+actor / target updates, checked by hand on tiny batches."""
+
+from __future__ import annotations
+
+import copy
+
+import pytest
+import torch
+from conftest import ACT_DIM, OBS_DIM, SMALL_OFF_POLICY, transitions, twin_q_values
+from tensordict import TensorDict
+from torchrl.data import Bounded
+
+from usv_rl.algos import ddpg, replay, td3
+from usv_rl.algos.td3 import TD3Config
+
+ACTION_SPEC = Bounded(low=-1.0, high=1.0, shape=(ACT_DIM,))
+
+
+def small_cfg(**overrides) -> TD3Config:
+    return TD3Config(**{**SMALL_OFF_POLICY, **overrides})
+
+
+def build(cfg: TD3Config):
+    actor = ddpg.make_actor(cfg, OBS_DIM, ACTION_SPEC)
+    critic = ddpg.make_critic(cfg, OBS_DIM, ACT_DIM)
+    loss = td3.make_loss(cfg, actor, critic, ACTION_SPEC)
+    with torch.no_grad():  # targets that differ from the online nets, critics that differ
+        for params in (loss.target_actor_network_params, loss.target_qvalue_network_params):
+            for key, p in params.items(True, True):
+                if key[-1] in ("weight", "bias"):  # not TanhModule's bounds
+                    p.add_(0.1 * torch.randn_like(p))
+    return actor, critic, loss
+
+
+def target_action(actor, loss, next_obs) -> torch.Tensor:
+    net = copy.deepcopy(actor)
+    loss.target_actor_network_params.to_module(net)
+    with torch.no_grad():
+        return net(TensorDict({"observation": next_obs}, [next_obs.shape[0]]))["action"]
+
+
+@pytest.mark.parametrize("policy_noise, noise_clip", [(0.0, 0.5), (0.8, 0.1)])
+def test_twin_target_with_clipped_policy_noise_by_hand(policy_noise, noise_clip):
+    torch.manual_seed(0)
+    cfg = small_cfg(gamma=0.9, policy_noise=policy_noise, noise_clip=noise_clip)
+    actor, critic, loss = build(cfg)
+    batch = transitions(6)
+    torch.manual_seed(5)  # TD3Loss draws its target noise first, like torch.randn_like(action)
+    noise = (torch.randn(6, ACT_DIM) * policy_noise).clamp(-noise_clip, noise_clip)
+    a_next = (target_action(actor, loss, batch["next", "observation"]) + noise).clamp(-1.0, 1.0)
+    q_next = twin_q_values(
+        critic, loss.target_qvalue_network_params, batch["next", "observation"], a_next
+    )
+    done = batch["next", "terminated"].squeeze(-1).float()
+    y = batch["next", "reward"].squeeze(-1) + 0.9 * (1 - done) * q_next.min(0).values
+    q = twin_q_values(critic, loss.qvalue_network_params, batch["observation"], batch["action"])
+    torch.manual_seed(5)
+    loss_value, meta = loss.value_loss(batch)
+    torch.testing.assert_close(meta["target_value"], y)
+    torch.testing.assert_close(loss_value, ((q - y) ** 2).sum(0).mean())
+    torch.testing.assert_close(meta["td_error"], (q - y) ** 2)
+
+
+def test_actor_loss_is_minus_the_first_critic():
+    torch.manual_seed(1)
+    actor, critic, loss = build(small_cfg())
+    batch = transitions(6, seed=1)
+    with torch.no_grad():
+        mu = actor(TensorDict({"observation": batch["observation"]}, [6]))["action"]
+    q1 = twin_q_values(critic, loss.qvalue_network_params, batch["observation"], mu)[0]
+    loss_actor, _ = loss.actor_loss(batch)
+    torch.testing.assert_close(loss_actor, -q1.mean())
+
+
+def test_actor_and_targets_move_every_policy_delay_steps():
+    torch.manual_seed(2)
+    cfg = small_cfg(policy_delay=2, replay="prioritized")
+    actor, critic, loss = build(cfg)
+    optimizers = replay.actor_critic_adams(
+        cfg, loss.actor_network_params, loss.qvalue_network_params
+    )
+    updater = td3.SoftUpdate(loss, tau=cfg.tau)
+    buffer = replay.make_replay_buffer(cfg)
+    frames = transitions(16, seed=2).reshape(2, 8)
+    replay.extend_buffer(buffer, frames)
+
+    def snapshot():
+        return [
+            p.detach().clone()
+            for params in (
+                loss.actor_network_params,
+                loss.qvalue_network_params,
+                loss.target_actor_network_params,
+                loss.target_qvalue_network_params,
+            )
+            for p in [next(iter(params.values(True, True)))]
+        ]
+
+    before = snapshot()
+    stats = td3.td3_update(buffer.sample(), loss, optimizers, updater, buffer, cfg, False)
+    after = snapshot()
+    assert "loss_actor" not in stats
+    moved = [not torch.equal(b, a) for b, a in zip(before, after, strict=True)]
+    assert moved == [False, True, False, False]  # only the critics
+    stats = td3.td3_update(buffer.sample(), loss, optimizers, updater, buffer, cfg, True)
+    assert "loss_actor" in stats
+    moved = [not torch.equal(b, a) for b, a in zip(after, snapshot(), strict=True)]
+    assert moved == [True, True, True, True]
+
+
+def test_agent_delays_the_actor_and_keeps_the_phase_in_its_state():
+    from usv_rl import compose, make_env
+    from usv_rl.algos import make_agent
+
+    cfg = compose(["algo=td3", "algo.hidden_sizes=[16,16]", "algo.num_envs=2"])
+    env = make_env(cfg, batch_size=2, seed=0)
+    agent = make_agent(cfg.algo, env)
+    assert isinstance(agent, td3.TD3Agent)
+    replay.extend_buffer(agent.buffer, transitions(32, seed=3).reshape(2, 16))
+    firsts = [agent.update(agent.buffer.sample()) for _ in range(4)]
+    assert ["loss_actor" in s for s in firsts] == [False, True, False, True]
+    state = agent.state_dict()
+    assert state["critic_steps"] == 4 and set(state) >= {"actor_optimizer", "critic_optimizer"}
+    other = make_agent(cfg.algo, env)
+    other.load_state_dict(state)
+    assert other.critic_steps == 4

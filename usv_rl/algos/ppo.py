@@ -1,0 +1,86 @@
+"""PPO builders (Schulman et al. 2017) from TorchRL parts: A2C's networks, GAE and agent, with
+``ClipPPOLoss`` and several epochs of minibatches on every collected batch.
+
+Per batch, GAE as in :mod:`usv_rl.algos.a2c` (advantages standardised over the whole batch
+when ``normalize_advantage``), then ``epochs`` passes over the batch in shuffled minibatches of
+``minibatch_size`` frames, each one gradient step of::
+
+    r = pi(a|s) / pi_old(a|s)
+    loss = -mean(min(r A, clip(r, 1 - clip_epsilon, 1 + clip_epsilon) A))
+           + critic_coef mean((V(s) - V_target)^2) - entropy_coef mean(H[pi(.|s)])
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.envs import EnvBase
+from torchrl.modules import ProbabilisticActor, ValueOperator
+from torchrl.objectives import ClipPPOLoss
+
+import usv_rl.algos.a2c as a2c
+from usv_rl.errors import UsvConfigError
+from usv_rl.fields import ranged
+
+
+@dataclass
+class PPOConfig(a2c.OnPolicyConfig):
+    """PPO hyperparameters (Hydra node ``algo``): A2C's, and the clip, epochs and minibatches."""
+
+    name: str = "ppo"
+    lr: float = ranged(3e-4, gt=0)
+    frames_per_batch: int = ranged(4096, ge=1)  # 16 steps per boat per batch
+    clip_epsilon: float = ranged(0.2, gt=0, lt=1)  # ratio clip
+    epochs: int = ranged(4, ge=1)  # passes over each batch
+    minibatch_size: int = ranged(1024, ge=1)  # frames per gradient step
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.frames_per_batch % self.minibatch_size:
+            raise UsvConfigError(
+                f"algo.minibatch_size: {self.minibatch_size} does not divide "
+                f"frames_per_batch={self.frames_per_batch}"
+            )
+
+
+def make_loss(cfg: PPOConfig, actor: ProbabilisticActor, critic: ValueOperator) -> ClipPPOLoss:
+    """``ClipPPOLoss`` (entropy bonus, weighted critic loss) with a GAE value estimator."""
+    loss = ClipPPOLoss(
+        actor_network=actor,
+        critic_network=critic,
+        clip_epsilon=cfg.clip_epsilon,
+        entropy_bonus=cfg.entropy_coef > 0,
+        samples_mc_entropy=cfg.samples_mc_entropy,
+        entropy_coeff=cfg.entropy_coef,
+        critic_coeff=cfg.critic_coef,
+        loss_critic_type=str(cfg.critic_loss),
+        normalize_advantage=False,  # GAE standardises over the whole batch instead
+    )
+    a2c.add_gae(loss, cfg)
+    return loss
+
+
+def minibatches(data: TensorDictBase, cfg: PPOConfig) -> list[TensorDictBase]:
+    """``epochs`` shuffled passes over a ``[N, T]`` batch, as ``[minibatch_size]`` minibatches."""
+    flat = data.reshape(-1)
+    return [
+        flat[index]
+        for _ in range(cfg.epochs)
+        for index in torch.randperm(flat.numel()).split(cfg.minibatch_size)
+    ]
+
+
+class PPOAgent(a2c.OnPolicyAgent):
+    """A2C's agent with PPO's loss and minibatch epochs."""
+
+    def __init__(self, cfg: PPOConfig, env: EnvBase) -> None:
+        super().__init__(cfg, env, make_loss)
+
+    def gradient_steps(self, data: TensorDictBase) -> list[dict[str, float]]:
+        """One step per minibatch of every epoch."""
+        return [
+            a2c.gradient_step(batch, self.loss, self.optimizer, self.cfg)
+            for batch in minibatches(data, self.cfg)
+        ]

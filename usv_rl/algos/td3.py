@@ -1,0 +1,129 @@
+"""TD3 builders (Fujimoto et al. 2018) from TorchRL parts, in the loop and replay DDPG uses.
+
+TD3 is DDPG with three changes, all in ``TD3Loss``: two critics and the smaller of their targets,
+noise on the target policy's action (``policy_noise``, clipped to ``noise_clip``), and the actor
+and the target networks updated only every ``policy_delay`` critic steps. Actor, OU exploration,
+the 8-step prioritised replay and the collection are DDPG's, so the two differ only in the loss::
+
+    a' = clip(mu'(s') + clip(N(0, policy_noise), +-noise_clip), low, high)
+    y  = sum_{k<m} gamma^k r_{t+k} + gamma^m (1 - terminated) min_i Q'_i(s', a')
+    critic loss = sum_i l2(Q_i(s, a), y);  actor loss = -Q_1(s, mu(s))
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictSequential
+from torchrl.data import TensorDictReplayBuffer, TensorSpec
+from torchrl.envs import EnvBase
+from torchrl.modules import ValueOperator
+from torchrl.objectives import SoftUpdate, TD3Loss, ValueEstimators
+
+import usv_rl.algos.common as common
+import usv_rl.algos.ddpg as ddpg
+import usv_rl.algos.replay as replay
+from usv_rl.fields import ranged
+
+
+@dataclass
+class TD3Config(ddpg.DDPGConfig):
+    """TD3 hyperparameters (Hydra node ``algo``): DDPG's, and the three of TD3."""
+
+    name: str = "td3"
+    policy_noise: float = ranged(0.2, ge=0)  # std of the target policy's action noise ...
+    noise_clip: float = ranged(0.5, ge=0)  # ... clipped to +-this
+    policy_delay: int = ranged(2, ge=1)  # critic steps per actor and target update
+
+
+def make_loss(
+    cfg: TD3Config, actor: TensorDictSequential, critic: ValueOperator, action_spec: TensorSpec
+) -> TD3Loss:
+    """``TD3Loss`` with two critics, target actor and critics, and a TD0 estimator."""
+    low, high = common.action_bounds(action_spec, "TD3")
+    loss = TD3Loss(
+        actor,
+        critic,
+        bounds=(low, high),
+        num_qvalue_nets=2,
+        policy_noise=cfg.policy_noise,
+        noise_clip=cfg.noise_clip,
+        loss_function="l2",
+    )
+    loss.make_value_estimator(ValueEstimators.TD0, gamma=cfg.gamma)
+    return loss
+
+
+def td3_update(
+    batch: TensorDictBase,
+    loss: TD3Loss,
+    optimizers: dict[str, torch.optim.Optimizer],
+    target_updater: SoftUpdate,
+    buffer: TensorDictReplayBuffer,
+    cfg: TD3Config,
+    update_actor: bool,
+) -> dict[str, float]:
+    """One critic step; with ``update_actor`` also one actor step and the soft target update."""
+    loss_value, metadata = loss.value_loss(batch)
+    replay.descend(optimizers["critic"], loss_value, cfg.grad_clip)
+    stats = {"loss_value": float(loss_value.detach())}
+    if update_actor:
+        loss_actor, _ = loss.actor_loss(batch)
+        replay.descend(optimizers["actor"], loss_actor, cfg.grad_clip)
+        target_updater.step()
+        stats["loss_actor"] = float(loss_actor.detach())
+    squared = metadata["td_error"].max(0).values  # [2 critics, batch]: the larger
+    replay.update_priorities(buffer, batch, squared.clamp_min(0.0).sqrt())
+    stats["q_pred"] = float(metadata["pred_value"].mean())
+    stats["q_target"] = float(metadata["target_value"].mean())
+    return stats
+
+
+class TD3Agent(replay.OffPolicyAgent):
+    """The pieces above wired together as an :class:`usv_rl.algos.Agent` for the training loop."""
+
+    def __init__(self, cfg: TD3Config, env: EnvBase) -> None:
+        self.cfg = cfg
+        obs_dim = env.observation_spec["observation"].shape[-1]
+        self.actor = ddpg.make_actor(cfg, obs_dim, env.action_spec)
+        critic = ddpg.make_critic(cfg, obs_dim, env.action_spec.shape[-1])
+        self.policy = ddpg.make_exploration_policy(self.actor, cfg, env.action_spec)
+        self.greedy_policy = self.actor
+        self.loss = make_loss(cfg, self.actor, critic, env.action_spec)
+        self.target_updater = SoftUpdate(self.loss, tau=cfg.tau)
+        self.optimizers = replay.actor_critic_adams(
+            cfg, self.loss.actor_network_params, self.loss.qvalue_network_params
+        )
+        self.buffer = replay.make_replay_buffer(cfg)
+        self.critic_steps = 0
+
+    def explore(self, frames: int) -> dict[str, float]:
+        """The OU sigma for ``frames`` collected frames (as DDPG's)."""
+        return {"ou_sigma": ddpg.set_exploration_frames(self.policy, frames)}
+
+    def update(self, sample: TensorDictBase) -> dict[str, float]:
+        """One TD3 step; the actor and the targets move every ``policy_delay`` steps."""
+        self.critic_steps += 1
+        update_actor = self.critic_steps % self.cfg.policy_delay == 0
+        return td3_update(
+            sample,
+            self.loss,
+            self.optimizers,
+            self.target_updater,
+            self.buffer,
+            self.cfg,
+            update_actor,
+        )
+
+    def state_dict(self) -> dict[str, Any]:
+        """The off-policy state, and the critic steps (the phase of ``policy_delay``)."""
+        return {**super().state_dict(), "critic_steps": self.critic_steps}
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        """Restore what :meth:`state_dict` saved."""
+        super().load_state_dict(state)
+        self.critic_steps = int(state["critic_steps"])
