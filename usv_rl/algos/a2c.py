@@ -78,7 +78,7 @@ class OnPolicyConfig:
     critic_loss: CriticLoss = CriticLoss.l2
     samples_mc_entropy: int = ranged(1, ge=1)  # Monte-Carlo samples for the TanhNormal entropy
     # collection: on-policy, no replay
-    total_frames: int = ranged(2_000_000, ge=1)  # frames to train for, unless budget.total_frames
+    total_frames: int = ranged(1_000_000, ge=1)  # frames to train for, unless budget.total_frames
     num_envs: int = ranged(256, ge=1)
     frames_per_batch: int = ranged(2048, ge=1)  # 8 steps per boat per batch
     init_random_frames: int = ranged(0, ge=0)  # uniform-random warm-up frames (no learning)
