@@ -1,10 +1,12 @@
-"""DDPG learning targets on the paper map: frames and wall time to the target, over seeds.
+"""Learning targets (DDPG by default; any learner with algo=...): frames and wall time to the
+target, over seeds.
 
     python benchmarks/bench_learning.py [--seeds 0 1 2] [--max-frames 200000] [overrides ...]
 
-The target (budget.solved_*): greedy success in >= 95% of 20 jittered episodes, mean path within
-10% of the exact shortest obstacle-free path, at most 3 turns. Each seed trains with the default
-config plus ``budget.eval_every`` greedy checks and stops when solved (or at --max-frames), then
+The target (budget.solved_*): collision-free greedy success in >= 95% of 20 jittered episodes,
+mean path within 10% of each map's exact shortest path, at most 3 turns. Each seed trains with
+the default config plus ``budget.eval_every`` greedy checks and stops when solved (or at
+--max-frames, or after --max-minutes of training if given; no time limit otherwise), then
 runs the final evaluation (training map and 20 held-out random maps). Prints a table and writes
 outputs/benchmarks/learning.json.
 """
@@ -29,6 +31,7 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--max-frames", type=int, default=200_000)
     parser.add_argument("--eval-every", type=int, default=5)
+    parser.add_argument("--max-minutes", type=float, default=None, help="default: no limit")
     parser.add_argument("--out", default="outputs/benchmarks/learning.json")
     parser.add_argument("--tag", default="default")
     parser.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. algo.replay=uniform")
@@ -41,6 +44,7 @@ def main() -> None:
             f"seed={seed}",
             f"budget.total_frames={args.max_frames}",
             f"budget.eval_every={args.eval_every}",
+            f"budget.max_minutes={'null' if args.max_minutes is None else args.max_minutes}",
             "budget.stop_when_solved=true",
             "logger=none",
             *args.overrides,
@@ -73,7 +77,11 @@ def main() -> None:
         )
         print(json.dumps(rows[-1]))
 
-    print(f"\nDDPG on the paper map ({args.tag}; overrides: {' '.join(args.overrides) or 'none'})")
+    learner = cfg.algo.name.upper()
+    print(
+        f"\n{learner} on {cfg.map.name or cfg.map.source} ({args.tag}; overrides:"
+        f" {' '.join(args.overrides) or 'none'}); success: reached with no collision"
+    )
     header = (
         f"{'seed':>4} {'solved':>6} {'frames@solve':>12} {'s@solve':>8} {'success':>7} "
         f"{'path m':>8} {'ratio':>6} {'turns':>5} {'held-out':>8} {'ratio':>6}"

@@ -24,8 +24,10 @@ def swept_keys(sweep: Path) -> list[str]:
     keys = list((hydra.get("sweeper") or {}).get("params") or {})
     for arg in hydra["overrides"]["task"]:
         key, _, value = arg.partition("=")
-        if "," in value and key not in keys:
-            keys.append(key.lstrip("+"))
+        key = key.lstrip("+")
+        swept = "," in value and not value.startswith(("[", "{"))  # a list value is not a sweep
+        if swept and key not in keys:
+            keys.append(key)
     return keys
 
 

@@ -265,3 +265,9 @@ def test_every_learner_has_a_tuning_sweep_of_the_same_size():
             size *= len(options)
         sizes[name] = size
     assert set(sizes.values()) == {4}, sizes
+
+
+def test_the_paper_budget_has_no_time_limit_and_the_default_fifteen_minutes():
+    assert compose(["budget=paper"]).budget.max_minutes is None
+    assert compose([]).budget.max_minutes == 15.0
+    assert compose([]).budget.total_frames is None  # each learner's own algo.total_frames

@@ -89,7 +89,7 @@ def test_path_ratio_over_each_episodes_bound_by_hand():
         "reward": np.array([1.0, 2.0, 3.0, 4.0]),
         "steps": np.array([10, 20, 30, 40]),
         "success": np.array([True, True, False, True]),
-        "reached": np.array([True, True, True, False]),
+        "reached": np.array([True, True, True, True]),
         "path_length_m": np.array([110.0, 300.0, 999.0, 50.0]),
         "turns": np.array([1, 3, 7, 0]),
         "collisions": np.array([0, 0, 4, 0]),
@@ -97,8 +97,8 @@ def test_path_ratio_over_each_episodes_bound_by_hand():
     }
     bounds = np.array([100.0, 250.0, 100.0, 50.0])
     record = summarize(per_boat, algorithm="hand", map_name="m", bounds_m=bounds)
-    # successes 0, 1 and 3 (3 has success but no reach: hand-made, only the success mask counts)
-    assert record["success_rate"] == 0.75 and record["reach_rate"] == 0.75
+    # successes 0, 1 and 3; episode 2 reached the goal after 4 collisions: a reach only
+    assert record["success_rate"] == 0.75 and record["reach_rate"] == 1.0
     assert record["path_ratio"] == pytest.approx((1.1 + 1.2 + 1.0) / 3)
     assert record["path_length_m"] == pytest.approx((110.0 + 300.0 + 50.0) / 3)
     assert record["turns"] == pytest.approx(4 / 3)

@@ -97,9 +97,17 @@ def test_update_moves_alpha_towards_the_target_entropy_and_sets_priorities():
     assert set(stats) == {"loss_qvalue", "loss_actor", "loss_alpha", "alpha", "entropy"}
     # a fresh policy's entropy is far above -2: the temperature goes down
     assert float(loss.log_alpha.exp()) < 1.0
-    index = sample["index"]
-    stored = buffer.sampler._sum_tree[int(index[0, 0]) * 2 + int(index[0, 1])]
-    assert stored != 1.0  # no longer the initial priority
+    # priority (|delta| + eps) ** alpha, |delta| the larger of the two critics' (SACLoss's)
+    # (a transition drawn twice gets two draws of a': the last one written stays)
+    last = {
+        row * 2 + boat: delta
+        for (row, boat), delta in zip(
+            sample["index"].tolist(), sample["td_error"].tolist(), strict=True
+        )
+    }
+    for flat, delta in last.items():
+        stored = buffer.sampler._sum_tree[flat]
+        assert stored == pytest.approx((delta + 1e-8) ** cfg.alpha, rel=1e-4)
 
 
 def test_fixed_alpha_has_no_temperature_optimizer():

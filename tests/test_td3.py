@@ -125,3 +125,27 @@ def test_agent_delays_the_actor_and_keeps_the_phase_in_its_state():
     other = make_agent(cfg.algo, env)
     other.load_state_dict(state)
     assert other.critic_steps == 4
+
+
+def test_priority_is_the_larger_critics_abs_td_error_pow_alpha():
+    torch.manual_seed(3)
+    cfg = small_cfg(replay="prioritized", alpha=0.6, gamma=0.9, policy_noise=0.0)
+    actor, critic, loss = build(cfg)
+    optimizers = replay.actor_critic_adams(
+        cfg, loss.actor_network_params, loss.qvalue_network_params
+    )
+    updater = td3.SoftUpdate(loss, tau=cfg.tau)  # before the hand target: it may sync targets
+    buffer = replay.make_replay_buffer(cfg)
+    replay.extend_buffer(buffer, transitions(16, seed=3).reshape(2, 8))
+    sample = buffer.sample()
+    next_obs = sample["next", "observation"]
+    a_next = target_action(actor, loss, next_obs)  # no target noise: deterministic
+    q_next = twin_q_values(critic, loss.target_qvalue_network_params, next_obs, a_next)
+    done = sample["next", "terminated"].squeeze(-1).float()
+    y = sample["next", "reward"].squeeze(-1) + 0.9 * (1 - done) * q_next.min(0).values
+    q = twin_q_values(critic, loss.qvalue_network_params, sample["observation"], sample["action"])
+    delta = (q - y).abs().max(0).values  # before the update, by hand
+    td3.td3_update(sample, loss, optimizers, updater, buffer, cfg, True)
+    flat = (sample["index"][:, 0] * 2 + sample["index"][:, 1]).tolist()
+    stored = torch.tensor([buffer.sampler._sum_tree[i] for i in flat])
+    torch.testing.assert_close(stored, (delta + 1e-8) ** 0.6, rtol=1e-4, atol=1e-6)

@@ -16,7 +16,15 @@ from matplotlib.patches import Rectangle
 
 from usv_rl.maps import Map
 
-PATH_COLORS = {"ddpg": "red", "a2c": "blue", "astar": "darkorange", "shortest": "gray"}
+PATH_COLORS = {
+    "ddpg": "red",
+    "a2c": "blue",
+    "td3": "purple",
+    "sac": "saddlebrown",
+    "ppo": "teal",
+    "astar": "darkorange",
+    "shortest": "gray",
+}
 
 
 def plot_paths(

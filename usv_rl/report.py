@@ -413,6 +413,8 @@ def table_metrics(table: Mapping[str, Any]) -> dict[str, float]:
         for method, entry in section.items():
             if isinstance(entry, Mapping) and "algorithm" in entry:
                 for key, value in entry.items():
+                    if key in HELD_OUT_KEYS:  # the held_out section has them
+                        continue
                     if isinstance(value, Mapping) and value.get("mean") is not None:
                         metrics[f"{prefix}/{method}/{key}"] = value["mean"]
     return metrics

@@ -13,17 +13,17 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from omegaconf import OmegaConf
 
 from usv_rl.algos import make_agent, restore_agent
 from usv_rl.checkpoint import CHECKPOINT_NAME, load_checkpoint
 from usv_rl.env import make_env
 from usv_rl.errors import UsvConfigError
-from usv_rl.evaluation import HELD_OUT, evaluation_sets, run_episodes
+from usv_rl.evaluation import HELD_OUT, episode_bounds_m, evaluation_sets, run_episodes
 from usv_rl.jsonfile import plain
 from usv_rl.maps import map_from_dict
 from usv_rl.planners.sailing import plan_and_sail
-from usv_rl.planners.visibility import shortest_path_length_m
 from usv_rl.report import LEARNERS, Method, training_summary
 from usv_rl.saved_config import read_saved_config
 from usv_rl.tracking import finished_runs
@@ -48,19 +48,11 @@ def set_info(cfg: Any) -> tuple[dict[str, Any], dict[str, float | None]]:
     key = json.dumps([container(cfg.map), container(cfg.budget)], sort_keys=True)
     if key in _SET_INFO:
         return _SET_INFO[key]
-    clearance = float(cfg.map.clearance_cells)
     first_maps, bounds = {}, {}
     for name, (maps, _) in evaluation_sets(cfg).items():
         first_maps[name] = maps[0].to_dict()
-        lengths: dict[int, float] = {}  # the training set repeats its pool's maps
-        try:
-            for m in maps:
-                if id(m) not in lengths:
-                    lengths[id(m)] = shortest_path_length_m(m, clearance)
-        except UsvConfigError:
-            bounds[name] = None
-            continue
-        bounds[name] = float(sum(lengths[id(m)] for m in maps) / len(maps))
+        lengths = episode_bounds_m(maps, len(maps), float(cfg.map.clearance_cells))
+        bounds[name] = float(lengths.mean()) if np.isfinite(lengths).all() else None
     _SET_INFO[key] = (first_maps, bounds)
     return first_maps, bounds
 

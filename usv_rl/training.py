@@ -100,6 +100,10 @@ class Run:
     recent_return: deque = field(default_factory=lambda: deque(maxlen=RECENT_EPISODES))
     last_logged: dict[str, int] = field(default_factory=dict)  # metric -> step (resumed runs)
 
+    def count_time(self) -> None:
+        """``counters["train_s"]``: training time so far, the sessions before a resume included."""
+        self.counters["train_s"] = self.prior_s + time.perf_counter() - self.started_s
+
     @property
     def checkpoint_path(self) -> Path:
         return self.run_dir / CHECKPOINT_NAME
@@ -173,9 +177,10 @@ def train(cfg: Any, run_dir: str | Path, overrides: Sequence[str] = ()) -> Train
             elapsed, tick = time.perf_counter() - tick, time.perf_counter()
             log_iteration(run, batch, losses, finished, elapsed)
             check_due = budget.eval_every and counters["iteration"] % budget.eval_every == 0
-            if check_due and check_greedy(run) and budget.stop_when_solved:
+            solved = check_due and check_greedy(run)
+            run.count_time()
+            if solved and budget.stop_when_solved:
                 break
-            counters["train_s"] = run.prior_s + time.perf_counter() - run.started_s
             if counters["iteration"] % budget.checkpoint_every == 0:
                 run.save()
             if budget.max_episodes and counters["episodes"] >= budget.max_episodes:
@@ -187,6 +192,7 @@ def train(cfg: Any, run_dir: str | Path, overrides: Sequence[str] = ()) -> Train
         return finish(run)
     except KeyboardInterrupt:
         status = "KILLED"
+        run.count_time()
         path = run.write_checkpoint()
         try:
             run.flush()
@@ -364,7 +370,8 @@ def check_greedy(run: Run) -> bool:
     if "solved_at_frames" in run.counters or not is_solved(record, run.cfg.budget):
         return False
     run.counters["solved_at_frames"] = frames
-    run.counters["solved_at_s"] = round(time.perf_counter() - run.started_s, 1)
+    run.count_time()
+    run.counters["solved_at_s"] = round(run.counters["train_s"], 1)
     run.log({"solved_at_frames": frames}, frames)
     return True
 

@@ -5,3 +5,4 @@ max_episodes: 2000
 checkpoint_every: 50
 eval_every: 0
 stop_when_solved: false
+max_minutes: null  # no time limit

@@ -1,5 +1,5 @@
-# A run of well under a minute, for tests and for checking an install (with algo=ddpg_smoke or
-# algo=a2c_smoke).
+# A run of well under a minute, for tests and for checking an install (with algo=<learner>_smoke:
+# ddpg_smoke, a2c_smoke, td3_smoke, sac_smoke, ppo_smoke).
 name: smoke
 total_frames: 2048
 checkpoint_every: 1

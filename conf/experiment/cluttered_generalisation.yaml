@@ -6,5 +6,5 @@ defaults:
   - override /map: random
 
 budget:
-  stop_when_solved: false  # the path and turn target is the paper map's; train the whole budget
+  stop_when_solved: false  # train the whole budget, judged on the held-out maps
   eval_maps: 50

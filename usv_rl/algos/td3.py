@@ -1,9 +1,10 @@
 """TD3 builders (Fujimoto et al. 2018) from TorchRL parts, in the loop and replay DDPG uses.
 
-TD3 is DDPG with three changes, all in ``TD3Loss``: two critics and the smaller of their targets,
-noise on the target policy's action (``policy_noise``, clipped to ``noise_clip``), and the actor
-and the target networks updated only every ``policy_delay`` critic steps. Actor, OU exploration,
-the 8-step prioritised replay and the collection are DDPG's, so the two differ only in the loss::
+TD3 is DDPG with three changes: two critics and the smaller of their targets, and noise on the
+target policy's action (``policy_noise``, clipped to ``noise_clip``), both in ``TD3Loss``; and
+the actor and the target networks updated only every ``policy_delay`` critic steps
+(:class:`TD3Agent`). Actor, OU exploration, the 8-step prioritised replay and the collection are
+DDPG's::
 
     a' = clip(mu'(s') + clip(N(0, policy_noise), +-noise_clip), low, high)
     y  = sum_{k<m} gamma^k r_{t+k} + gamma^m (1 - terminated) min_i Q'_i(s', a')

@@ -84,7 +84,10 @@ def plan_and_sail(
     """Plan ``cfg.planner`` on every map, sail all plans at once with the LOS follower, score.
 
     Returns the eval.json-style record (plus planning time and planned / shortest lengths), the
-    per-boat results of :func:`usv_rl.evaluation.run_episodes` and the planned paths [K, 2].
+    per-boat results of :func:`usv_rl.evaluation.run_episodes` and the planned paths [K, 2]. The
+    record's ``path_ratio`` is over the bound at the map's clearance, as every method's is;
+    ``shortest_path_length_m`` is at the planner's clearance (the same unless
+    ``planner.clearance_cells`` is set).
     Planning times are wall-clock per map, after one untimed warm-up run on the first map.
     """
     planner = cfg.planner
