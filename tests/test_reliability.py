@@ -185,6 +185,7 @@ def test_a_stop_signal_saves_what_finished_and_marks_the_run_killed(tmp_path, mo
     monkeypatch.setattr(training, "make_agent", interrupted_agent)
     store = tmp_path / "store"
     cfg = compose(["algo=a2c_smoke", *QUICK, f"logger.store_dir={store}"])
+    before = signal.getsignal(signal.SIGHUP)  # SIG_IGN under nohup, else SIG_DFL
     with pytest.raises(SystemExit) as stopped:
         training.train(cfg, tmp_path / "run")
     assert stopped.value.code == 130
@@ -193,7 +194,7 @@ def test_a_stop_signal_saves_what_finished_and_marks_the_run_killed(tmp_path, mo
     client, run = only_run(store)
     assert run.info.status == "KILLED"
     assert [m.step for m in client.get_metric_history(run.info.run_id, "frames")] == [256, 512]
-    assert signal.getsignal(signal.SIGHUP) is signal.SIG_DFL  # handlers restored
+    assert signal.getsignal(signal.SIGHUP) is before  # handlers restored
 
 
 # ------------------------------------------------------------------ 4. the env never breaks
