@@ -40,10 +40,6 @@ import usv_rl.algos.common as common
 from usv_rl.errors import UsvConfigError
 from usv_rl.fields import check_fields, ranged
 
-# The transition, and the log-probability of the action under the policy that collected it
-# (the ProbabilisticActor's ``action_log_prob``: PPO's ratio needs it; A2C does not read it).
-ON_POLICY_KEYS = (*common.TRANSITION_KEYS, "action_log_prob")
-
 
 class CriticLoss(StrEnum):
     """The critic's regression loss."""
@@ -220,7 +216,9 @@ class OnPolicyAgent:
         stats = {"lr": lr}
         if frames - batch.numel() < self._random_frames:  # collected by the random policy
             return stats
-        data = compute_advantage(self.loss, batch.select(*ON_POLICY_KEYS))
+        # the transition, and the behaviour policy's log-probability (PPO's ratio reads it)
+        keys = (*common.TRANSITION_KEYS, self.loss.tensor_keys.sample_log_prob)
+        data = compute_advantage(self.loss, batch.select(*keys))
         stats["advantage_abs"] = float(data["advantage"].abs().mean())
         stats["value"] = float(data["state_value"].mean())
         stats["value_target"] = float(data["value_target"].mean())

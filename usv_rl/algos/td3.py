@@ -71,17 +71,20 @@ def td3_update(
     """One critic step; with ``update_actor`` also one actor step and the soft target update."""
     loss_value, metadata = loss.value_loss(batch)
     replay.descend(optimizers["critic"], loss_value, cfg.grad_clip)
-    stats = {"loss_value": float(loss_value.detach())}
+    stats = {
+        "loss_value": loss_value.detach(),
+        "q_pred": metadata["pred_value"].mean(),
+        "q_target": metadata["target_value"].mean(),
+    }
     if update_actor:
         loss_actor, _ = loss.actor_loss(batch)
         replay.descend(optimizers["actor"], loss_actor, cfg.grad_clip)
         target_updater.step()
-        stats["loss_actor"] = float(loss_actor.detach())
+        stats["loss_actor"] = loss_actor.detach()
     squared = metadata["td_error"].max(0).values  # [2 critics, batch]: the larger
     replay.update_priorities(buffer, batch, squared.clamp_min(0.0).sqrt())
-    stats["q_pred"] = float(metadata["pred_value"].mean())
-    stats["q_target"] = float(metadata["target_value"].mean())
-    return stats
+    values = torch.stack(list(stats.values())).tolist()  # one sync for all of them
+    return dict(zip(stats, values, strict=True))
 
 
 class TD3Agent(replay.OffPolicyAgent):
