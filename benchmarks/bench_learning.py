@@ -30,7 +30,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--max-frames", type=int, default=200_000)
-    parser.add_argument("--eval-every", type=int, default=5)
+    parser.add_argument(
+        "--eval-every", type=int, default=None, help="default: the learner's algo.eval_every"
+    )
     parser.add_argument("--max-minutes", type=float, default=None, help="default: no limit")
     parser.add_argument("--out", default="outputs/benchmarks/learning.json")
     parser.add_argument("--tag", default="default")
@@ -43,7 +45,7 @@ def main() -> None:
         overrides = [
             f"seed={seed}",
             f"budget.total_frames={args.max_frames}",
-            f"budget.eval_every={args.eval_every}",
+            f"budget.eval_every={'null' if args.eval_every is None else args.eval_every}",
             f"budget.max_minutes={'null' if args.max_minutes is None else args.max_minutes}",
             "budget.stop_when_solved=true",
             "logger=none",

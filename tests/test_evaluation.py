@@ -11,6 +11,7 @@ import torch
 
 from usv_rl import compose, make_env
 from usv_rl.evaluation import (
+    check_rank,
     episode_bounds_m,
     evaluate_policy_sets,
     greedy_check,
@@ -124,3 +125,18 @@ def test_is_solved_reads_success_path_ratio_and_turns():
     assert not is_solved({**good, "path_ratio": 1.11}, budget)
     assert not is_solved({**good, "path_ratio": None}, budget)
     assert not is_solved({**good, "turns": 3.5}, budget)
+
+
+def test_check_rank_puts_the_target_first_then_success_path_and_turns():
+    budget = compose().budget
+    solved = {"success_rate": 0.95, "path_ratio": 1.10, "turns": 3.0}
+    unsolved_but_surer = {"success_rate": 1.00, "path_ratio": 1.30, "turns": 9.0}
+    shorter = {"success_rate": 1.00, "path_ratio": 1.20, "turns": 9.0}
+    straighter = {"success_rate": 1.00, "path_ratio": 1.20, "turns": 4.0}
+    nothing = {"success_rate": 0.0, "path_ratio": None, "turns": None}
+    ranked = sorted(
+        [nothing, straighter, solved, unsolved_but_surer, shorter],
+        key=lambda record: check_rank(record, budget),
+        reverse=True,
+    )
+    assert ranked == [solved, straighter, shorter, unsolved_but_surer, nothing]

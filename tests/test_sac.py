@@ -89,7 +89,7 @@ def test_update_moves_alpha_towards_the_target_entropy_and_sets_priorities():
     _, _, loss = build(cfg)
     optimizers = sac.make_optimizers(cfg, loss)
     assert set(optimizers) == {"actor", "critic", "alpha"}
-    updater = sac.SoftUpdate(loss, tau=cfg.tau)
+    updater = replay.FusedSoftUpdate(loss, tau=cfg.tau)
     buffer = replay.make_replay_buffer(cfg)
     replay.extend_buffer(buffer, transitions(16, seed=2).reshape(2, 8))
     sample = buffer.sample()

@@ -242,7 +242,8 @@ def test_quick_run_rows_carry_held_out_success_and_path_ratio(quick_run):
 def test_the_extended_table_runs_every_learner(tmp_path, monkeypatch):
     out = tmp_path / "out"
     args = ("preset=quick", "env.max_steps=60", "methods=[td3,sac,ppo,astar]", "seeds=[0]")
-    table4_in_process(monkeypatch, tmp_path, *args, f"out_dir={out}", "logger=none")
+    # workers=1: in this process, one run after another (the quick run above used 2 workers)
+    table4_in_process(monkeypatch, tmp_path, *args, "workers=1", f"out_dir={out}", "logger=none")
     table = json.loads((out / "table4.json").read_text())
     assert [m for m in table if m in METHODS] == ["td3", "sac", "ppo", "astar"]
     md = (out / "table4.md").read_text()

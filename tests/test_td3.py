@@ -80,7 +80,7 @@ def test_actor_and_targets_move_every_policy_delay_steps():
     optimizers = replay.actor_critic_adams(
         cfg, loss.actor_network_params, loss.qvalue_network_params
     )
-    updater = td3.SoftUpdate(loss, tau=cfg.tau)
+    updater = replay.FusedSoftUpdate(loss, tau=cfg.tau)
     buffer = replay.make_replay_buffer(cfg)
     frames = transitions(16, seed=2).reshape(2, 8)
     replay.extend_buffer(buffer, frames)
@@ -134,7 +134,8 @@ def test_priority_is_the_larger_critics_abs_td_error_pow_alpha():
     optimizers = replay.actor_critic_adams(
         cfg, loss.actor_network_params, loss.qvalue_network_params
     )
-    updater = td3.SoftUpdate(loss, tau=cfg.tau)  # before the hand target: it may sync targets
+    # before the hand target: creating it may sync the targets
+    updater = replay.FusedSoftUpdate(loss, tau=cfg.tau)
     buffer = replay.make_replay_buffer(cfg)
     replay.extend_buffer(buffer, transitions(16, seed=3).reshape(2, 8))
     sample = buffer.sample()

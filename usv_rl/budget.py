@@ -22,13 +22,18 @@ class BudgetConfig:
     eval_episodes: int = ranged(20, ge=1)  # greedy episodes on the training map, start jittered
     eval_maps: int = ranged(20, ge=0)  # held-out random maps, one greedy episode each (0: skip)
     eval_map_seed: int = ranged(10_000, ge=0, le=2**32 - 1)  # seed of the held-out maps
-    eval_every: int = ranged(5, ge=0)  # iterations between greedy checks (0: never)
+    # iterations between greedy checks (0: never); None: the learner's own algo.eval_every (a
+    # check costs what ~100k on-policy frames do, and what ~1k off-policy ones do)
+    eval_every: int | None = ranged(None, ge=0)
     check_seed_offset: int = ranged(100_000, ge=0)  # checks draw their starts from seed + this
     stop_when_solved: bool = True  # stop at the first greedy check that meets the target:
     # ... at least this success rate (reached the goal with no collision in the episode),
     solved_success_rate: float = ranged(0.95, ge=0, le=1)
     solved_path_ratio: float = ranged(1.10, ge=1)  # ... mean path / each map's exact bound,
     solved_max_turns: float = ranged(3.0, ge=0)  # ... and at most this many turns (paper: 3)
+    # the final evaluation sails the policy of the best greedy check (check_rank: target met,
+    # success, path ratio, turns), as SB3's EvalCallback keeps its best model; false: the last
+    keep_best: bool = True
     eval_start_jitter_cells: float = ranged(1.0, ge=0)
     eval_start_heading_jitter_deg: float = ranged(10.0, ge=0, le=180)
     # torch threads per job; 0 leaves the default. One thread is much faster here: with two

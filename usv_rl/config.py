@@ -98,6 +98,9 @@ class Table4Config(Config):
     methods: list[Method] = field(default_factory=lambda: list(PAPER_METHODS))
     seeds: list[int] = ranged(factory=lambda: [0, 1, 2, 3, 4], ge=0, le=2**32 - 1)
     smooth: int = ranged(25, ge=1)  # moving-average window (episodes) of Figure 5's curves
+    # runs at once, each in its own process with budget.threads torch threads (2 cores here: 2
+    # one-thread jobs nearly double the throughput, two-thread ones wait on each other)
+    workers: int = ranged(2, ge=1)
     algo_options: dict[Method, str] = field(default_factory=dict)  # method -> algo option
     out_dir: str = "outputs/table4/${now:%Y-%m-%d_%H-%M-%S}_${usv_rl.suffix:}"  # = hydra.run.dir
     from_sweep: str | None = None  # aggregate a folder or MLflow experiment instead of running

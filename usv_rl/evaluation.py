@@ -233,3 +233,15 @@ def is_solved(record: dict[str, Any], budget: Any) -> bool:
     if record["path_ratio"] > budget.solved_path_ratio:
         return False
     return record["turns"] <= budget.solved_max_turns
+
+
+def check_rank(record: dict[str, Any], budget: Any) -> tuple[bool, float, float, float]:
+    """How good a greedy check is, larger is better: meets the target, then collision-free
+    success rate, then shorter mean path over the bound, then fewer turns."""
+    ratio, turns = record["path_ratio"], record["turns"]
+    return (
+        is_solved(record, budget),
+        record["success_rate"],
+        -math.inf if ratio is None else -ratio,
+        -math.inf if turns is None else -turns,
+    )

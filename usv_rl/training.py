@@ -1,9 +1,11 @@
 """The one training loop every learner shares: set up, collect and learn, finish.
 
 Each iteration collects ``frames_per_batch`` frames from N boats, lets the agent learn from them
-and logs the episodes that finished; every ``budget.eval_every`` iterations a greedy check on the
-training map may stop training (``budget.stop_when_solved``), and so do ``budget.max_episodes``
-and ``budget.max_minutes`` of training time (summed over the sessions of a resumed run).
+and logs the episodes that finished; every ``budget.eval_every`` iterations (None: the learner's
+``algo.eval_every``) a greedy check on the training map may stop training
+(``budget.stop_when_solved``), and so do ``budget.max_episodes`` and ``budget.max_minutes`` of
+training time (summed over the sessions of a resumed run). The final evaluation sails the policy
+of the best greedy check (``budget.keep_best``; the last policy competes in one more check).
 Checkpoints are written every ``budget.checkpoint_every`` iterations, at the end, and on Ctrl-C /
 SIGTERM / SIGHUP (the MLflow run is then marked KILLED). The run ends with the final greedy
 evaluation (``eval.json``).
@@ -17,6 +19,7 @@ is still training.
 
 from __future__ import annotations
 
+import copy
 import os
 import signal
 import sys
@@ -34,12 +37,12 @@ from tensordict import TensorDictBase
 from torchrl.collectors import Collector
 from tqdm.auto import tqdm
 
-from usv_rl.algos import Agent, make_agent, restore_agent
+from usv_rl.algos import Agent, make_agent, restore_agent, select_policy
 from usv_rl.algos.common import whole_batches
 from usv_rl.checkpoint import CHECKPOINT_NAME, RunLock, load_checkpoint, save_checkpoint
 from usv_rl.env import make_env
 from usv_rl.errors import UsvConfigError
-from usv_rl.evaluation import evaluate_agent_sets, greedy_check, is_solved
+from usv_rl.evaluation import check_rank, evaluate_agent_sets, greedy_check, is_solved
 from usv_rl.jsonfile import write_json
 from usv_rl.plots import plot_curves, save_png
 from usv_rl.rewards import REWARD_TERMS
@@ -99,6 +102,9 @@ class Run:
     recent_success: deque = field(default_factory=lambda: deque(maxlen=RECENT_EPISODES))
     recent_return: deque = field(default_factory=lambda: deque(maxlen=RECENT_EPISODES))
     last_logged: dict[str, int] = field(default_factory=dict)  # metric -> step (resumed runs)
+    # the best greedy check so far: {"frames", "record", "policy" (the greedy policy's weights)}
+    best: dict[str, Any] | None = None
+    checked_at_frames: int | None = None  # frames of the last greedy check
 
     def count_time(self) -> None:
         """``counters["train_s"]``: training time so far, the sessions before a resume included."""
@@ -134,6 +140,7 @@ class Run:
             config=OmegaConf.to_container(self.cfg, resolve=True, enum_to_str=True),
             overrides=self.overrides,
             pending_metrics=self.pending,
+            best=self.best,
         )
 
     def flush(self) -> None:
@@ -163,6 +170,7 @@ def train(cfg: Any, run_dir: str | Path, overrides: Sequence[str] = ()) -> Train
     overrides ``cfg`` was composed with (kept in the checkpoint for ``usv-evaluate``)."""
     run = set_up(cfg, Path(run_dir), list(overrides))
     budget, counters = cfg.budget, run.counters
+    eval_every = check_cadence(cfg)
     previous: dict[int, Any] = {}
     status = "FINISHED"
     try:
@@ -176,7 +184,7 @@ def train(cfg: Any, run_dir: str | Path, overrides: Sequence[str] = ()) -> Train
             finished = record_episodes(run, batch)
             elapsed, tick = time.perf_counter() - tick, time.perf_counter()
             log_iteration(run, batch, losses, finished, elapsed)
-            check_due = budget.eval_every and counters["iteration"] % budget.eval_every == 0
+            check_due = eval_every and counters["iteration"] % eval_every == 0
             solved = check_due and check_greedy(run)
             run.count_time()
             if solved and budget.stop_when_solved:
@@ -188,6 +196,9 @@ def train(cfg: Any, run_dir: str | Path, overrides: Sequence[str] = ()) -> Train
             if budget.max_minutes and counters["train_s"] >= 60.0 * budget.max_minutes:
                 break
         run.collector.shutdown()
+        if budget.keep_best and eval_every and run.checked_at_frames != counters["frames"]:
+            check_greedy(run)  # the last policy competes with the checked ones
+            run.count_time()
         run.save()
         return finish(run)
     except KeyboardInterrupt:
@@ -231,11 +242,13 @@ def set_up(cfg: Any, run_dir: Path, overrides: list[str]) -> Run:
         agent = make_agent(cfg.algo, env)
         counters: dict[str, Any] = {"iteration": 0, "frames": 0, "episodes": 0, "train_s": 0.0}
         history: dict[str, list[float]] = {key: [] for key in HISTORY_KEYS}
+        best = None
         if state is not None:
             restore_agent(agent, state["agent"], cfg.resume)
             counters.update(state["counters"])
             history = state["history"]
             torch.set_rng_state(state["torch_rng"])
+            best = state.get("best")
 
         tags = {
             "algorithm": cfg.algo.name,
@@ -272,11 +285,18 @@ def set_up(cfg: Any, run_dir: Path, overrides: list[str]) -> Run:
         raise
     run = Run(
         cfg, run_dir, overrides, agent, collector, logger, bar, counters, history, locks,
-        resumed=state is not None, prior_s=float(counters.get("train_s", 0.0)),
+        resumed=state is not None, prior_s=float(counters.get("train_s", 0.0)), best=best,
     )  # fmt: skip
     for metrics, step in (state or {}).get("pending_metrics", []):
         run.log(metrics, step)  # what the checkpoint held for MLflow, less what MLflow has
     return run
+
+
+def check_cadence(cfg: Any) -> int:
+    """Iterations between greedy checks: ``budget.eval_every``, else the learner's own."""
+    if cfg.budget.eval_every is not None:
+        return cfg.budget.eval_every
+    return cfg.algo.eval_every
 
 
 def claim(cfg: Any, run_dir: Path, locks: list[RunLock]) -> dict[str, Any] | None:
@@ -361,13 +381,17 @@ def log_iteration(
 
 
 def check_greedy(run: Run) -> bool:
-    """A greedy check on the training map: logged, printed; True when it meets the target for
-    the first time."""
-    frames = run.counters["frames"]
+    """A greedy check on the training map: logged, printed, kept as ``run.best`` when it ranks
+    above the best so far; True when it meets the target for the first time."""
+    frames, budget = run.counters["frames"], run.cfg.budget
     record = greedy_check(run.cfg, run.agent.greedy_policy, run.cfg.algo.name)
+    run.checked_at_frames = frames
     run.bar.write(greedy_line(record, frames))
     run.log({f"greedy/{k}": v for k, v in record.items() if isinstance(v, int | float)}, frames)
-    if "solved_at_frames" in run.counters or not is_solved(record, run.cfg.budget):
+    if run.best is None or check_rank(record, budget) > check_rank(run.best["record"], budget):
+        policy = copy.deepcopy(run.agent.greedy_policy.state_dict())
+        run.best = {"frames": frames, "record": record, "policy": policy}
+    if "solved_at_frames" in run.counters or not is_solved(record, budget):
         return False
     run.counters["solved_at_frames"] = frames
     run.count_time()
@@ -398,7 +422,10 @@ def record_line(record: dict[str, Any]) -> str:
 def finish(run: Run) -> TrainResult:
     """The final greedy evaluation (eval.json), learning curves, artifacts and eval metrics."""
     cfg, run_dir, history = run.cfg, run.run_dir, run.history
+    policy_frames = select_policy(run.agent, run.best, cfg.budget.keep_best, run.counters["frames"])
     records = evaluate_agent_sets(cfg, run.agent, run_dir)
+    for record in records.values():
+        record["policy_at_frames"] = policy_frames
     eval_path = write_json(records, run_dir / "eval.json")
     name = cfg.algo.name
     rewards = plot_curves(

@@ -70,6 +70,17 @@ def restore_agent(agent: Agent, state: Mapping[str, Any], source: str | Path) ->
         ) from None
 
 
+def select_policy(
+    agent: Agent, best: Mapping[str, Any] | None, keep_best: bool, last_frames: int
+) -> int:
+    """Give the agent's greedy policy the weights of the best greedy check (a checkpoint's
+    ``best``) when ``keep_best`` and a check was made; the frames the chosen policy had seen."""
+    if not keep_best or best is None:
+        return last_frames
+    agent.greedy_policy.load_state_dict(best["policy"])
+    return int(best["frames"])
+
+
 def make_agent(cfg_algo: Any, env: EnvBase) -> Agent:
     """The agent named by ``cfg_algo.name`` (a config node or its schema), built for ``env``."""
     name = cfg_algo.name

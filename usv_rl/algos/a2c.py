@@ -78,6 +78,7 @@ class OnPolicyConfig:
     num_envs: int = ranged(256, ge=1)
     frames_per_batch: int = ranged(2048, ge=1)  # 8 steps per boat per batch
     init_random_frames: int = ranged(0, ge=0)  # uniform-random warm-up frames (no learning)
+    eval_every: int = ranged(50, ge=0)  # iterations between greedy checks, unless budget.eval_every
 
     def __post_init__(self) -> None:
         check_fields(self, "algo")

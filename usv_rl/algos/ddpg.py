@@ -19,7 +19,7 @@ from tensordict.nn import TensorDictModule, TensorDictSequential
 from torchrl.data import Bounded, TensorDictReplayBuffer, TensorSpec
 from torchrl.envs import EnvBase
 from torchrl.modules import OrnsteinUhlenbeckProcessModule, TanhModule, ValueOperator
-from torchrl.objectives import DDPGLoss, SoftUpdate, ValueEstimators
+from torchrl.objectives import DDPGLoss, ValueEstimators
 
 import usv_rl.algos.common as common
 import usv_rl.algos.replay as replay
@@ -124,9 +124,9 @@ def make_loss(cfg: DDPGConfig, actor: TensorDictSequential, critic: ValueOperato
     return loss
 
 
-def make_target_updater(loss: DDPGLoss, cfg: DDPGConfig) -> SoftUpdate:
+def make_target_updater(loss: DDPGLoss, cfg: DDPGConfig) -> replay.FusedSoftUpdate:
     """Eq. (4): theta' <- tau * theta + (1 - tau) * theta' for both target networks."""
-    return SoftUpdate(loss, tau=cfg.tau)
+    return replay.FusedSoftUpdate(loss, tau=cfg.tau)
 
 
 def make_optimizers(cfg: DDPGConfig, loss: DDPGLoss) -> dict[str, torch.optim.Optimizer]:
@@ -138,7 +138,7 @@ def ddpg_update(
     batch: TensorDictBase,
     loss: DDPGLoss,
     optimizers: dict[str, torch.optim.Optimizer],
-    target_updater: SoftUpdate,
+    target_updater: replay.FusedSoftUpdate,
     buffer: TensorDictReplayBuffer,
     cfg: DDPGConfig,
 ) -> dict[str, float]:

@@ -32,6 +32,7 @@ class PPOConfig(a2c.OnPolicyConfig):
     name: str = "ppo"
     lr: float = ranged(3e-4, gt=0)
     frames_per_batch: int = ranged(4096, ge=1)  # 16 steps per boat per batch
+    eval_every: int = ranged(25, ge=0)  # a check every ~100k frames, as A2C's
     clip_epsilon: float = ranged(0.2, gt=0, lt=1)  # ratio clip
     epochs: int = ranged(4, ge=1)  # passes over each batch
     minibatch_size: int = ranged(1024, ge=1)  # frames per gradient step

@@ -23,7 +23,7 @@ from tensordict import TensorDictBase
 from torchrl.data import TensorDictReplayBuffer, TensorSpec
 from torchrl.envs import EnvBase
 from torchrl.modules import ProbabilisticActor, ValueOperator
-from torchrl.objectives import SACLoss, SoftUpdate, ValueEstimators
+from torchrl.objectives import SACLoss, ValueEstimators
 
 import usv_rl.algos.common as common
 import usv_rl.algos.ddpg as ddpg
@@ -87,7 +87,7 @@ def sac_update(
     batch: TensorDictBase,
     loss: SACLoss,
     optimizers: dict[str, torch.optim.Optimizer],
-    target_updater: SoftUpdate,
+    target_updater: replay.FusedSoftUpdate,
     buffer: TensorDictReplayBuffer,
     cfg: SACConfig,
 ) -> dict[str, float]:
@@ -120,7 +120,7 @@ class SACAgent(replay.OffPolicyAgent):
         self.policy = self.actor  # samples under the collector's RANDOM exploration type
         self.greedy_policy = common.GreedyPolicy(self.actor)
         self.loss = make_loss(cfg, self.actor, critic, env.action_spec)
-        self.target_updater = SoftUpdate(self.loss, tau=cfg.tau)
+        self.target_updater = replay.FusedSoftUpdate(self.loss, tau=cfg.tau)
         self.optimizers = make_optimizers(cfg, self.loss)
         self.buffer = replay.make_replay_buffer(cfg)
 

@@ -23,7 +23,7 @@ from tensordict.nn import TensorDictSequential
 from torchrl.data import TensorDictReplayBuffer, TensorSpec
 from torchrl.envs import EnvBase
 from torchrl.modules import ValueOperator
-from torchrl.objectives import SoftUpdate, TD3Loss, ValueEstimators
+from torchrl.objectives import TD3Loss, ValueEstimators
 
 import usv_rl.algos.common as common
 import usv_rl.algos.ddpg as ddpg
@@ -63,7 +63,7 @@ def td3_update(
     batch: TensorDictBase,
     loss: TD3Loss,
     optimizers: dict[str, torch.optim.Optimizer],
-    target_updater: SoftUpdate,
+    target_updater: replay.FusedSoftUpdate,
     buffer: TensorDictReplayBuffer,
     cfg: TD3Config,
     update_actor: bool,
@@ -98,7 +98,7 @@ class TD3Agent(replay.OffPolicyAgent):
         self.policy = ddpg.make_exploration_policy(self.actor, cfg, env.action_spec)
         self.greedy_policy = self.actor
         self.loss = make_loss(cfg, self.actor, critic, env.action_spec)
-        self.target_updater = SoftUpdate(self.loss, tau=cfg.tau)
+        self.target_updater = replay.FusedSoftUpdate(self.loss, tau=cfg.tau)
         self.optimizers = replay.actor_critic_adams(
             cfg, self.loss.actor_network_params, self.loss.qvalue_network_params
         )

@@ -4,7 +4,8 @@
 
 The agent runs with the config it was trained with (saved in the checkpoint); every override
 given here (``map=``, ``env.max_steps=``, ...) is applied on top of it, but for ``algo``: the
-checkpoint's agent is what is evaluated.
+checkpoint's agent is what is evaluated: the policy of its best greedy check, as in training's
+own final evaluation (``budget.keep_best=false``: its last policy).
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from pathlib import Path
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
-from usv_rl.algos import make_agent, restore_agent
+from usv_rl.algos import make_agent, restore_agent, select_policy
 from usv_rl.checkpoint import load_checkpoint
 from usv_rl.config import hydra_app, with_overrides
 from usv_rl.env import make_env
@@ -41,7 +42,11 @@ def cli(cfg: DictConfig) -> None:
     trained = OmegaConf.merge(trained, {"budget": counts, "logger": {"backend": "none"}})
     agent = make_agent(trained.algo, make_env(trained, batch_size=trained.algo.num_envs))
     restore_agent(agent, state["agent"], cfg.checkpoint)
+    frames = state["counters"]["frames"]
+    policy_frames = select_policy(agent, state.get("best"), trained.budget.keep_best, frames)
     records = evaluate_agent_sets(trained, agent, out.parent)
+    for record in records.values():
+        record["policy_at_frames"] = policy_frames
     write_json(records, out)
     print(f"wrote {out}")
     for name, record in records.items():

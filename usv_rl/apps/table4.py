@@ -16,11 +16,14 @@ folder of an unfinished run or another config is moved aside (``seed<k>.replaced
 from __future__ import annotations
 
 import copy
+import multiprocessing
 import sys
 import time
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from pathlib import Path
 from typing import Any
 
+import torch
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
@@ -71,16 +74,38 @@ def cli(cfg: DictConfig) -> None:
     tags = {"algorithm": "table4", "map": cfg.map.name or str(cfg.map.source)}
     with make_logger(cfg.logger, tags=tags) as logger:
         logger.log_hparams({"methods": [str(m) for m in cfg.methods], "seeds": list(cfg.seeds)})
-        runs = []
         try:
             with nested_under(logger.run_id):  # the trainings become child runs of this one
-                for method, job, run_dir, overrides in jobs:
-                    runs.append(one_run(method, job, run_dir, overrides))
-                    write_tables(aggregate(runs), out_dir)  # a partial table after every run
+                runs = run_jobs(jobs, cfg.workers, out_dir)
         except KeyboardInterrupt:
             print(f"interrupted: finished runs and their table are in {out_dir}", file=sys.stderr)
             raise SystemExit(130) from None
         finish(runs, out_dir, cfg.smooth, logger)
+
+
+def run_jobs(jobs: list[tuple[Any, ...]], workers: int, out_dir: Path) -> list[dict[str, Any]]:
+    """Every job, ``workers`` at a time (1: in this process), in the order planned; the tables
+    are rewritten after each run that ends, so a partial table is always on disk."""
+    runs: list[dict[str, Any]] = []
+    if workers == 1:
+        for job in jobs:
+            runs.append(one_run(*job))
+            write_tables(aggregate(runs), out_dir)
+        return runs
+    context = multiprocessing.get_context("spawn")  # no torch / OpenMP state forked
+    with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+        pending: set[Future] = {pool.submit(one_run, *job) for job in jobs}
+        try:
+            while pending:
+                done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for future in done:
+                    runs.append(future.result())  # a failed run stops the table, as at workers=1
+                write_tables(aggregate(runs), out_dir)
+        except BaseException:
+            for future in pending:
+                future.cancel()
+            raise
+    return runs
 
 
 def planned_jobs(cfg: DictConfig, user: list[str], out_dir: Path) -> list[tuple[Any, ...]]:
@@ -108,6 +133,8 @@ def one_run(method: str, job: DictConfig, run_dir: Path, overrides: list[str]) -
         run_dir.rename(aside)
         print(f"table4: {run_dir} was not this config's finished run; moved to {aside}")
     print(f"table4: {method} seed {job.seed} in {run_dir}", file=sys.stderr)
+    if job.budget.threads:  # a worker process starts with torch's default
+        torch.set_num_threads(job.budget.threads)
     if method in LEARNERS:
         run = learner_run(job, run_dir, [*overrides, f"seed={job.seed}"])
     else:
