@@ -127,16 +127,19 @@ def test_is_solved_reads_success_path_ratio_and_turns():
     assert not is_solved({**good, "turns": 3.5}, budget)
 
 
-def test_check_rank_puts_the_target_first_then_success_path_and_turns():
-    budget = compose().budget
+def test_check_rank_puts_the_target_first_then_success_then_the_excess_over_the_targets():
+    budget = compose().budget  # targets: 0.95, 1.10 x the bound, 3 turns
     solved = {"success_rate": 0.95, "path_ratio": 1.10, "turns": 3.0}
     unsolved_but_surer = {"success_rate": 1.00, "path_ratio": 1.30, "turns": 9.0}
-    shorter = {"success_rate": 1.00, "path_ratio": 1.20, "turns": 9.0}
-    straighter = {"success_rate": 1.00, "path_ratio": 1.20, "turns": 4.0}
+    # excess: (1.12 - 1.10) / 0.10 + 0 = 0.2 against 0 + (6 - 3) / 3 = 1.0
+    few_turns = {"success_rate": 1.00, "path_ratio": 1.12, "turns": 1.0}
+    short_but_wiggly = {"success_rate": 1.00, "path_ratio": 1.09, "turns": 6.0}
     nothing = {"success_rate": 0.0, "path_ratio": None, "turns": None}
     ranked = sorted(
-        [nothing, straighter, solved, unsolved_but_surer, shorter],
+        [nothing, short_but_wiggly, solved, unsolved_but_surer, few_turns],
         key=lambda record: check_rank(record, budget),
         reverse=True,
     )
-    assert ranked == [solved, straighter, shorter, unsolved_but_surer, nothing]
+    assert ranked == [solved, few_turns, short_but_wiggly, unsolved_but_surer, nothing]
+    assert check_rank(few_turns, budget)[2] == pytest.approx(-0.2)
+    assert check_rank(short_but_wiggly, budget)[2] == pytest.approx(-1.0)

@@ -32,7 +32,8 @@ class BudgetConfig:
     solved_path_ratio: float = ranged(1.10, ge=1)  # ... mean path / each map's exact bound,
     solved_max_turns: float = ranged(3.0, ge=0)  # ... and at most this many turns (paper: 3)
     # the final evaluation sails the policy of the best greedy check (check_rank: target met,
-    # success, path ratio, turns), as SB3's EvalCallback keeps its best model; false: the last
+    # success, excess of path ratio and turns over their targets), as SB3's EvalCallback keeps
+    # its best model; false: the last policy
     keep_best: bool = True
     eval_start_jitter_cells: float = ranged(1.0, ge=0)
     eval_start_heading_jitter_deg: float = ranged(10.0, ge=0, le=180)

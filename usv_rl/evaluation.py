@@ -235,13 +235,16 @@ def is_solved(record: dict[str, Any], budget: Any) -> bool:
     return record["turns"] <= budget.solved_max_turns
 
 
-def check_rank(record: dict[str, Any], budget: Any) -> tuple[bool, float, float, float]:
+def check_rank(record: dict[str, Any], budget: Any) -> tuple[bool, float, float]:
     """How good a greedy check is, larger is better: meets the target, then collision-free
-    success rate, then shorter mean path over the bound, then fewer turns."""
+    success rate, then how far path ratio and turns are above their targets (each excess over
+    its own target, summed: 1.12 x the bound with 1 turn ranks above 1.09 with 6 turns)."""
     ratio, turns = record["path_ratio"], record["turns"]
-    return (
-        is_solved(record, budget),
-        record["success_rate"],
-        -math.inf if ratio is None else -ratio,
-        -math.inf if turns is None else -turns,
-    )
+    if ratio is None or turns is None:
+        excess = math.inf
+    else:
+        excess = max(0.0, ratio - budget.solved_path_ratio) / max(
+            budget.solved_path_ratio - 1, 0.01
+        )
+        excess += max(0.0, turns - budget.solved_max_turns) / max(budget.solved_max_turns, 1.0)
+    return is_solved(record, budget), record["success_rate"], -excess
