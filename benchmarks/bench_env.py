@@ -2,6 +2,7 @@
 
     python benchmarks/bench_env.py [--threads 2] [--batches 1 64 1024 4096] [--compiled-step]
         [--models kinematic fossen3dof disturbed]   # default: kinematic, disturbed 3-DOF
+        [--integrator compiled|torch]               # the 3-DOF rows' env.fossen.integrator
 
 16 rays, 20 rectangles per map (one random map per boat), random actions. Three figures per row:
 ``sim`` is the physics + sensing + reward (``USVEnv._step``) alone; ``env`` is the TorchRL
@@ -45,10 +46,14 @@ MODELS = {
 }
 
 
-def bench(model: str, batch: int, maps, compiled: bool, compiled_step: bool) -> dict[str, float]:
+def bench(
+    model: str, batch: int, maps, compiled: bool, compiled_step: bool, integrator: str
+) -> dict[str, float]:
+    integrate = [] if model == "kinematic" else [f"env.fossen.integrator={integrator}"]
     cfg = compose(
         [
             *MODELS[model],
+            *integrate,
             "map=random",
             "map.resample=fixed",
             f"env.compiled_sensor={compiled}",
@@ -95,6 +100,9 @@ def main() -> None:
     )
     parser.add_argument("--compiled", action="store_true", help="env.compiled_sensor=true")
     parser.add_argument("--compiled-step", action="store_true", help="env.compiled_step=true")
+    parser.add_argument(
+        "--integrator", choices=["compiled", "torch"], default="compiled", help="3-DOF rows"
+    )
     parser.add_argument("--out", default="outputs/benchmarks/env.json")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
@@ -106,7 +114,7 @@ def main() -> None:
     print("{:<11} {:>6} {:>14} {:>14} {:>16}".format(*header))
     for model in args.models:
         for batch in args.batches:
-            result = bench(model, batch, maps, args.compiled, args.compiled_step)
+            result = bench(model, batch, maps, args.compiled, args.compiled_step, args.integrator)
             rows.append({"model": model, "batch": batch, **result})
             print(
                 f"{model:<11} {batch:>6} {result['sim_steps_per_s']:>14,.0f} "
@@ -117,6 +125,7 @@ def main() -> None:
     meta = {
         "compiled_sensor": args.compiled,
         "compiled_step": args.compiled_step,
+        "integrator": args.integrator,
         "threads": args.threads,
         "torch": torch.__version__,
         "cpu": platform.processor(),

@@ -21,8 +21,11 @@ from usv_rl.dynamics import (
     wrap_angle,
 )
 from usv_rl.errors import UsvConfigError
+from usv_rl.fossen_compiled import fossen_step_to_refs_compiled
 
 F64 = torch.float64
+# Every integrator the config exposes (env.fossen.integrator): the same sub-steps, two codes.
+INTEGRATORS = {"torch": fossen_step_to_refs, "compiled": fossen_step_to_refs_compiled}
 
 # ----------------------------------------------------------------------------- oracle (numpy)
 # Written from the paper's matrices (eqs. 9-15, Table 3, section 3), not from usv_rl.dynamics.
@@ -176,8 +179,9 @@ def test_rhs_matches_oracle_pointwise(disturbances):
         np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
 
 
+@pytest.mark.parametrize("integrator", INTEGRATORS)
 @pytest.mark.parametrize("disturbances", [False, True])
-def test_rk4_step_matches_solve_ivp_constant_tau(disturbances):
+def test_rk4_step_matches_solve_ivp_constant_tau(disturbances, integrator):
     # Zero controller gains: the controller outputs the constant tau = (d11 * u_ref, 0, 0).
     p = coupled_params(
         disturbances=disturbances,
@@ -192,20 +196,21 @@ def test_rk4_step_matches_solve_ivp_constant_tau(disturbances):
     nu0 = torch.tensor([[1.0, 0.1, 0.05]], dtype=F64)
     u_ref = torch.tensor([1.5], dtype=F64)
     t0 = 1000.0
-    eta1, nu1, t1, _ = fossen_step_to_refs(eta0, nu0, t0, eta0[:, 2], u_ref, p)
+    eta1, nu1, t1, _ = INTEGRATORS[integrator](eta0, nu0, t0, eta0[:, 2], u_ref, p)
     assert t1.item() == pytest.approx(t0 + 8.0)
     want = solve(to_state(eta0, nu0)[0], t0, t0 + 8.0, np.array([p.d11 * 1.5, 0, 0]), p)
     got = to_state(eta1, nu1)[0]
     np.testing.assert_allclose(got, want, rtol=1e-4, atol=1e-6)
 
 
-def test_closed_loop_step_matches_oracle_zero_order_hold():
+@pytest.mark.parametrize("integrator", INTEGRATORS)
+def test_closed_loop_step_matches_oracle_zero_order_hold(integrator):
     # Oracle: controller evaluated at each sub-step start, then held while solve_ivp integrates.
     p = coupled_params(n_substeps=200)
     eta0 = torch.tensor([[0.0, 0.0, 0.3]], dtype=F64)
     nu0 = torch.tensor([[2.0, 0.0, 0.0]], dtype=F64)
     steer, speed = torch.tensor([0.8], dtype=F64), torch.tensor([0.2], dtype=F64)
-    eta1, nu1, _, travelled = fossen_step(eta0, nu0, 0.0, steer, speed, p)
+    eta1, nu1, _, travelled = fossen_step(eta0, nu0, 0.0, steer, speed, p, INTEGRATORS[integrator])
     psi_ref = 0.3 + 0.8 * math.radians(30.0)
     u_ref = 2.5 * (0.2 + 0.8 * 1.2 / 2)
     state, h, chord = to_state(eta0, nu0)[0], p.dt_s / p.n_substeps, 0.0
@@ -348,3 +353,87 @@ def test_bad_params_raise_config_error(cls, fields, named):
 def test_params_replace_revalidates():
     with pytest.raises(UsvConfigError):
         replace(Fossen3DOFParams(), dt_s=-1.0)
+
+
+# ----------------------------------------------------------------------------- Fossen: episodes
+
+
+def oracle_episode(state, actions, p):
+    """The closed loop by the oracle: per env step the references from the action, per sub-step
+    the controller at its start, held while solve_ivp integrates (eqs. 9-15, disturbances)."""
+    h, t, states = p.dt_s / p.n_substeps, 0.0, []
+    for steer, speed in actions:
+        psi_ref = state[2] + steer * math.radians(p.max_turn_deg)
+        u_ref = p.u_max_mps * (p.min_speed_fraction + (1 - p.min_speed_fraction) * (speed + 1) / 2)
+        for _ in range(p.n_substeps):
+            state = solve(state, t, t + h, oracle_controller(state, psi_ref, u_ref, p), p)
+            state[2] = (state[2] + math.pi) % (2 * math.pi) - math.pi
+            t += h
+        states.append(state.copy())
+    return np.array(states)
+
+
+@pytest.mark.parametrize("integrator", INTEGRATORS)
+def test_a_disturbed_episode_at_the_default_sub_steps_follows_solve_ivp(integrator):
+    """30 env steps (300 s, 1,200 sub-steps) of random actions with waves, current and wind at
+    the default 40 sub-steps: over about 330 m the RK4 loop stays within 2 cm, 2e-4 rad and
+    5e-4 m/s (rad/s) of the oracle; its error is that of RK4 at h = 0.25 s, not of the code."""
+    p = coupled_params()
+    gen = torch.Generator().manual_seed(7)
+    actions = (torch.rand(30, 2, generator=gen, dtype=F64) * 2 - 1).tolist()
+    eta = torch.tensor([[10.0, 20.0, 0.5]], dtype=F64)
+    nu = torch.tensor([[1.0, 0.0, 0.0]], dtype=F64)
+    want = oracle_episode(to_state(eta, nu)[0], actions, p)
+    t, got = 0.0, []
+    for steer, speed in actions:
+        steer_t, speed_t = torch.tensor([steer], dtype=F64), torch.tensor([speed], dtype=F64)
+        eta, nu, t, _ = fossen_step(eta, nu, t, steer_t, speed_t, p, INTEGRATORS[integrator])
+        got.append(to_state(eta, nu)[0])
+    got = np.array(got)
+    assert np.abs(got[:, :2] - want[:, :2]).max() < 0.02  # metres (measured: 0.014)
+    heading_error = (got[:, 2] - want[:, 2] + math.pi) % (2 * math.pi) - math.pi
+    assert np.abs(heading_error).max() < 2e-4  # rad (7e-5)
+    assert np.abs(got[:, 3:] - want[:, 3:]).max() < 5e-4  # m/s, rad/s (2e-4)
+
+
+def test_the_compiled_loop_is_the_tensor_loop_over_an_episode_of_many_boats():
+    p = coupled_params()
+    gen = torch.Generator().manual_seed(3)
+    n = 9
+    eta = torch.randn(n, 3, generator=gen, dtype=F64) * torch.tensor([100.0, 100.0, 3.0], dtype=F64)
+    nu = torch.rand(n, 3, generator=gen, dtype=F64)
+    t = torch.rand(n, generator=gen, dtype=F64) * 1000
+    state = {name: (eta, nu, t) for name in INTEGRATORS}
+    for _ in range(50):
+        steer = torch.rand(n, generator=gen, dtype=F64) * 2 - 1
+        speed = torch.rand(n, generator=gen, dtype=F64) * 2 - 1
+        travelled = {}
+        for name, integrate in INTEGRATORS.items():
+            *state[name], travelled[name] = fossen_step(*state[name], steer, speed, p, integrate)
+        for a, b in zip(state["torch"], state["compiled"], strict=True):
+            torch.testing.assert_close(a, b, rtol=1e-9, atol=1e-9)
+        torch.testing.assert_close(travelled["torch"], travelled["compiled"], rtol=1e-9, atol=1e-9)
+    out32 = fossen_step(
+        eta.float(), nu.float(), 0.0, steer.float(), None, p, INTEGRATORS["compiled"]
+    )
+    assert all(x.dtype == torch.float32 for x in out32)
+
+
+def test_the_compiled_sine_and_cosine_are_libms_to_a_few_ulps():
+    import numba
+
+    from usv_rl.fossen_compiled import _sincos
+
+    @numba.njit
+    def both(x):
+        s, c = np.empty_like(x), np.empty_like(x)
+        for i in range(x.size):
+            s[i], c[i] = _sincos(x[i])
+        return s, c
+
+    rng = np.random.default_rng(0)
+    x = np.concatenate([np.linspace(-20.0, 20.0, 100_001), rng.uniform(-1e4, 1e4, 100_000)])
+    x = np.concatenate([x, np.arange(-64, 65) * (math.pi / 4)])  # the quadrant edges
+    sin, cos = both(x)
+    np.testing.assert_allclose(sin, np.sin(x), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(cos, np.cos(x), rtol=0, atol=1e-15)

@@ -311,6 +311,24 @@ def test_fossen_model_moves_about_one_kinematic_step():
     assert td["nu"][0, 0].item() > 1.5
 
 
+def test_the_disturbed_env_steps_alike_with_either_integrator():
+    """The full env step (collisions, sensors, reward) under waves, current and wind: the compiled
+    3-DOF loop and the tensor one give the same episode (float32 state; float64 inside)."""
+    runs = {}
+    for integrator in ("compiled", "torch"):
+        cfg = compose(["+experiment=dynamic_disturbed", f"env.fossen.integrator={integrator}"])
+        env = make_env(cfg, batch_size=4, seed=0)
+        td = env.reset()
+        gen = torch.Generator().manual_seed(0)
+        observations = []
+        for _ in range(25):
+            td["action"] = torch.rand(4, 2, generator=gen) * 2 - 1
+            td = env.step(td)["next"]
+            observations.append(td["observation"].clone())
+        runs[integrator] = torch.stack(observations)
+    torch.testing.assert_close(runs["compiled"], runs["torch"], rtol=1e-4, atol=1e-4)
+
+
 def test_bad_env_config_values():
     with pytest.raises(UsvConfigError, match=r"^env.dynamics: Invalid value 'warp', expected one"):
         compose(["env.dynamics=warp"])

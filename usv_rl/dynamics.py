@@ -34,7 +34,9 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
+from enum import StrEnum
 
 import torch
 
@@ -94,6 +96,13 @@ def kinematic_step(
 # ----------------------------------------------------------------------------- Fossen 3-DOF model
 
 
+class Integrator(StrEnum):
+    """How the RK4 sub-steps of one env step are run (the same equations and sub-steps)."""
+
+    compiled = "compiled"  # one machine-code loop per boat (numba, CPU): usv_rl.fossen_compiled
+    torch = "torch"  # tensor operations, any device: fossen_step_to_refs
+
+
 @dataclass
 class Fossen3DOFParams:
     """Table 3 vessel, step timing, heading/surge controller and the section-3 disturbances."""
@@ -113,6 +122,7 @@ class Fossen3DOFParams:
     dt_s: float = ranged(10.0, gt=0)
     # RK4 sub-steps per env step; the controller runs once per sub-step (0.25 s: a 4 Hz autopilot).
     n_substeps: int = ranged(40, ge=1)
+    integrator: Integrator = Integrator.compiled
     # Controller. Surge: tau_u = d11 u_ref + m11 kp_surge (u_ref - u). Heading:
     # tau_r = m33 (kp_heading e - kd_heading r) [+ cancellation of the C/D yaw terms], e wrapped.
     u_max_mps: float = ranged(2.5, gt=0)  # surge reference at full speed
@@ -319,6 +329,9 @@ def fossen_step_to_refs(
     return eta, nu, t, travelled
 
 
+StepToRefs = Callable[..., tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]]
+
+
 def fossen_step(
     eta: torch.Tensor,
     nu: torch.Tensor,
@@ -326,11 +339,13 @@ def fossen_step(
     steer: torch.Tensor,
     speed: torch.Tensor | None,
     p: Fossen3DOFParams,
+    integrate: StepToRefs = fossen_step_to_refs,
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
-    """One env step from a (steer, speed) action in [-1, 1]; returns (eta, nu, t_s, travelled_m)."""
+    """One env step from a (steer, speed) action in [-1, 1]; returns (eta, nu, t_s, travelled_m).
+    ``integrate``: this module's tensor loop, or ``fossen_compiled``'s machine-code one."""
     heading_ref = eta[..., 2] + steer.clamp(-1.0, 1.0) * math.radians(p.max_turn_deg)
     if speed is None:
         surge_ref = torch.full_like(heading_ref, p.u_max_mps)
     else:
         surge_ref = p.u_max_mps * speed_fraction(speed, p.min_speed_fraction)
-    return fossen_step_to_refs(eta, nu, t_s, heading_ref, surge_ref, p)
+    return integrate(eta, nu, t_s, heading_ref, surge_ref, p)

@@ -21,9 +21,17 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Binary, Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import Compose, EnvBase, InitTracker, RewardSum, StepCounter, TransformedEnv
 
-from usv_rl.dynamics import Fossen3DOFParams, KinematicParams, fossen_step, wrap_angle
+from usv_rl.dynamics import (
+    Fossen3DOFParams,
+    Integrator,
+    KinematicParams,
+    fossen_step,
+    fossen_step_to_refs,
+    wrap_angle,
+)
 from usv_rl.errors import UsvConfigError
 from usv_rl.fields import as_schema, check_fields, ranged
+from usv_rl.fossen_compiled import fossen_step_to_refs_compiled
 from usv_rl.geometry import ray_lines, rects_by_side
 from usv_rl.map_config import Resample, map_pool
 from usv_rl.maps import Map, stack_obstacles
@@ -131,6 +139,11 @@ class USVEnv(EnvBase):
         (width, height), self.cell_size_m = next(iter(sizes))
         self.map_size_cells = (int(width), int(height))
         self.fossen_params = env_cfg.fossen
+        self.fossen_integrate = (
+            fossen_step_to_refs_compiled
+            if env_cfg.fossen.integrator == Integrator.compiled
+            else fossen_step_to_refs
+        )
 
         f32 = dict(dtype=torch.float32, device=self.device)
         rects, mask = stack_obstacles(self.maps)
@@ -356,8 +369,9 @@ class USVEnv(EnvBase):
         else:
             eta = torch.cat([self._position * self.cell_size_m, self._heading[:, None]], dim=-1)
             new_eta, nu, self._time_s, travelled_m = fossen_step(
-                eta, self._nu, self._time_s, steer, speed, self.fossen_params
-            )
+                eta, self._nu, self._time_s, steer, speed, self.fossen_params,
+                self.fossen_integrate,
+            )  # fmt: skip
             x1, y1 = (new_eta[:, :2] / self.cell_size_m).T.contiguous()
             new_heading = wrap_angle(new_eta[:, 2])
             heading_change = wrap_angle(new_heading - self._heading)

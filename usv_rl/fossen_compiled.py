@@ -1,0 +1,206 @@
+"""The Fossen 3-DOF step of :mod:`usv_rl.dynamics` as compiled loops (numba), for the CPU.
+
+The torch step runs 40 RK4 sub-steps of about 200 tensor operations each: at batch 1 that is
+~8,000 dispatches of a few microseconds for a step of ~50 floating-point operations per boat.
+Here the sub-steps run in machine code, float64 inside: the loop over boats is innermost and
+branch-free, so that the compiler vectorises it (AVX2 here), and blocks of boats run on the
+torch threads. The same equations, controller and zero-order hold as
+``dynamics.fossen_step_to_refs``: the two are tested against each other and both against
+``scipy.integrate.solve_ivp``. Compiled once per machine (``cache=True`` keeps the machine code
+beside this file, under ``__pycache__``); about 30 s the first time."""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+import torch
+
+from usv_rl.dynamics import Fossen3DOFParams, current_velocity, inverse_mass, wind_velocity
+
+# numba's own thread pool, not a second OpenMP runtime beside torch's: two OpenMP pools on the
+# same cores made every torch operation between two 3-DOF steps ~25x slower here.
+numba.config.THREADING_LAYER = "workqueue"
+TWO_PI = 2.0 * math.pi
+PIO2_HI = 1.5707963267341256  # pi / 2 in two parts (Cody-Waite): hi has 33 significant bits,
+PIO2_LO = 6.077100506506192e-11  # so q * PIO2_HI is exact for |q| < 2^20
+# FMAs, reciprocals of constants, no NaN / signed-zero care, but never reassociation: the
+# two-part argument reduction above needs its order.
+BLOCK = 512  # boats per parallel task (a batch of at most this many runs on the calling thread)
+FASTMATH = {"nnan", "ninf", "nsz", "contract", "arcp"}
+
+
+@numba.njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
+def _sincos(x):
+    """(sin x, cos x) to within a few ulps for |x| < 1e6, branch-free so that the loop over
+    boats vectorises (a call to libm's sin and cos would not): x = q pi/2 + t, |t| <= pi/4,
+    Taylor series of sin t and cos t to t^17 and t^16 (remainders below 1e-17), then the
+    quadrant's signs and swap."""
+    q = math.floor(x * (2.0 / math.pi) + 0.5)
+    t = (x - q * PIO2_HI) - q * PIO2_LO
+    t2 = t * t
+    sin_t = t
+    cos_t = 1.0
+    term_s, term_c = t, 1.0
+    for n in range(1, 9):  # unrolled by the compiler: t^(2n+1)/(2n+1)! and t^(2n)/(2n)!
+        term_s = -term_s * t2 / ((2 * n) * (2 * n + 1))
+        term_c = -term_c * t2 / ((2 * n - 1) * (2 * n))
+        sin_t += term_s
+        cos_t += term_c
+    quadrant = q - 4.0 * math.floor(q * 0.25)  # q mod 4 in {0, 1, 2, 3}
+    odd = quadrant - 2.0 * math.floor(quadrant * 0.5)  # 1: sin and cos swap places
+    sin_x = odd * cos_t + (1.0 - odd) * sin_t
+    cos_x = odd * sin_t + (1.0 - odd) * cos_t
+    sin_sign = 1.0 - 2.0 * (quadrant >= 2.0)  # quadrants 2, 3: sin < 0
+    cos_sign = 1.0 - 2.0 * ((quadrant == 1.0) | (quadrant == 2.0))  # 1, 2: cos < 0
+    return sin_sign * sin_x, cos_sign * cos_x
+
+
+@numba.njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
+def _wrap(x):
+    return x - TWO_PI * math.ceil((x - math.pi) / TWO_PI)
+
+
+@numba.njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
+def _rhs(psi, u, v, r, tau_u, tau_r, t, k):
+    """(x_dot, y_dot, psi_dot, u_dot, v_dot, r_dot): eqs. 9-10, disturbances scaled by their
+    switches (k[22] the wave gain, k[23] the wind: 0 when off), so that nothing branches."""
+    # k: m11 m22 m23 m32 m33 d11 d22 d23 d32 d33 (0-9); M^-1 a00 a11 a12 a21 a22 (10-14);
+    # current x y (15-16); wind x y (17-18); wind drag x y n (19-21); wave gain; wind on
+    sin, cos = _sincos(psi)
+    x_dot = cos * u - sin * v + k[15]
+    y_dot = sin * u + cos * v + k[16]
+    c13 = -(k[1] * v + k[2] * r)
+    c23 = k[0] * u
+    f_u = tau_u - (c13 * r + k[5] * u)
+    f_v = -(c23 * r + k[6] * v + k[7] * r)
+    f_r = tau_r - (-c13 * u - c23 * v + k[8] * v + k[9] * r)
+    w = 0.001 * t
+    wave_u, _ = _sincos(w + 0.3 * math.pi)
+    _, wave_v = _sincos(w + 0.1 * math.pi)
+    wave_r, _ = _sincos(w + 0.2 * math.pi)
+    f_u += k[22] * wave_u
+    f_v += k[22] * wave_v
+    f_r += k[22] * wave_r
+    rel_x, rel_y = k[17] - x_dot, k[18] - y_dot  # apparent wind, world frame
+    rel_speed = k[23] * math.sqrt(rel_x * rel_x + rel_y * rel_y)
+    rel_bx = cos * rel_x + sin * rel_y
+    rel_by = cos * rel_y - sin * rel_x
+    f_u += k[19] * rel_speed * rel_bx
+    f_v += k[20] * rel_speed * rel_by
+    f_r += k[21] * rel_speed * rel_by
+    return x_dot, y_dot, r, k[10] * f_u, k[11] * f_v + k[12] * f_r, k[13] * f_v + k[14] * f_r
+
+
+@numba.njit(cache=True, fastmath=FASTMATH, error_model="numpy")
+def _substeps(x, y, psi, u, v, r, t, heading_ref, surge_ref, k, control, n_substeps, h, travelled):
+    """Advance the boats' state rows (x, y, psi, u, v, r, t [N] each) in place by n_substeps
+    RK4 sub-steps of h seconds, adding the chord lengths to ``travelled``. control: kp_surge
+    kp_heading kd_heading tau_u_max tau_r_max yaw_compensation (0/1). The loop over boats is
+    innermost, over separate 1-D rows and without a branch, so that it vectorises."""
+    for _ in range(n_substeps):
+        for i in range(x.shape[0]):
+            ui, vi, ri, psii, ti = u[i], v[i], r[i], psi[i], t[i]
+            # the controller, held over the sub-step (zero-order hold)
+            tau_u = k[5] * surge_ref[i] + k[0] * control[0] * (surge_ref[i] - ui)
+            r_dot_wanted = control[1] * _wrap(heading_ref[i] - psii) - control[2] * ri
+            cd_v = k[0] * ui * ri + k[6] * vi + k[7] * ri
+            cd_r = (k[1] * vi + k[2] * ri) * ui - k[0] * ui * vi + k[8] * vi + k[9] * ri
+            compensated = (r_dot_wanted + k[13] * cd_v) / k[14] + cd_r
+            tau_r = control[5] * compensated + (1.0 - control[5]) * k[4] * r_dot_wanted
+            tau_u = min(max(tau_u, -control[3]), control[3])
+            tau_r = min(max(tau_r, -control[4]), control[4])
+            # RK4
+            a0, a1, a2, a3, a4, a5 = _rhs(psii, ui, vi, ri, tau_u, tau_r, ti, k)
+            b0, b1, b2, b3, b4, b5 = _rhs(
+                psii + 0.5 * h * a2, ui + 0.5 * h * a3, vi + 0.5 * h * a4, ri + 0.5 * h * a5,
+                tau_u, tau_r, ti + 0.5 * h, k,
+            )  # fmt: skip
+            c0, c1, c2, c3, c4, c5 = _rhs(
+                psii + 0.5 * h * b2, ui + 0.5 * h * b3, vi + 0.5 * h * b4, ri + 0.5 * h * b5,
+                tau_u, tau_r, ti + 0.5 * h, k,
+            )  # fmt: skip
+            d0, d1, d2, d3, d4, d5 = _rhs(
+                psii + h * c2, ui + h * c3, vi + h * c4, ri + h * c5, tau_u, tau_r, ti + h, k
+            )
+            dx = h / 6.0 * (a0 + 2.0 * b0 + 2.0 * c0 + d0)
+            dy = h / 6.0 * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
+            x[i] += dx
+            y[i] += dy
+            psi[i] = _wrap(psii + h / 6.0 * (a2 + 2.0 * b2 + 2.0 * c2 + d2))
+            u[i] = ui + h / 6.0 * (a3 + 2.0 * b3 + 2.0 * c3 + d3)
+            v[i] = vi + h / 6.0 * (a4 + 2.0 * b4 + 2.0 * c4 + d4)
+            r[i] = ri + h / 6.0 * (a5 + 2.0 * b5 + 2.0 * c5 + d5)
+            travelled[i] += math.sqrt(dx * dx + dy * dy)
+            t[i] = ti + h
+
+
+@numba.njit(cache=True, parallel=True, error_model="numpy")
+def _substeps_parallel(
+    x, y, psi, u, v, r, t, heading_ref, surge_ref, k, control, n_substeps, h, travelled
+):
+    """:func:`_substeps` on blocks of ``BLOCK`` boats, the blocks in parallel."""
+    n = x.shape[0]
+    for block in numba.prange((n + BLOCK - 1) // BLOCK):
+        s = slice(block * BLOCK, min(n, (block + 1) * BLOCK))
+        _substeps(
+            x[s], y[s], psi[s], u[s], v[s], r[s], t[s], heading_ref[s], surge_ref[s], k,
+            control, n_substeps, h, travelled[s],
+        )  # fmt: skip
+
+
+def model_constants(p: Fossen3DOFParams) -> tuple[np.ndarray, np.ndarray]:
+    """The kernel's two parameter vectors (model and disturbances; controller) for ``p``."""
+    a = inverse_mass(p)
+    current, wind = current_velocity(p), wind_velocity(p)
+    wave_gain = p.wave_gain if (p.disturbances and p.wave) else 0.0
+    wind_on = 1.0 if (p.disturbances and p.wind) else 0.0
+    model = np.array(
+        [p.m11, p.m22, p.m23, p.m32, p.m33, p.d11, p.d22, p.d23, p.d32, p.d33,
+         a[0][0], a[1][1], a[1][2], a[2][1], a[2][2], *current, *wind,
+         p.wind_drag_x, p.wind_drag_y, p.wind_drag_n, wave_gain, wind_on],
+        dtype=np.float64,
+    )  # fmt: skip
+    control = np.array(
+        [p.kp_surge, p.kp_heading, p.kd_heading, p.tau_u_max, p.tau_r_max,
+         1.0 if p.yaw_compensation else 0.0],
+        dtype=np.float64,
+    )  # fmt: skip
+    return model, control
+
+
+def fossen_step_to_refs_compiled(
+    eta: torch.Tensor,
+    nu: torch.Tensor,
+    t_s: torch.Tensor | float,
+    heading_ref: torch.Tensor,
+    surge_ref_mps: torch.Tensor,
+    p: Fossen3DOFParams,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """``dynamics.fossen_step_to_refs`` in the compiled loop: (eta, nu, t_s [N], travelled_m
+    [N]) in the dtype and device of ``eta`` (computed in float64 on the CPU)."""
+    dtype, device = eta.dtype, eta.device
+    rows = torch.cat((eta, nu), dim=-1).detach().to("cpu", torch.float64).T.contiguous()
+    n = rows.shape[1]
+    t = torch.as_tensor(t_s, dtype=torch.float64).detach().cpu().expand(n).contiguous()
+    refs = [
+        ref.detach().to("cpu", torch.float64).contiguous() for ref in (heading_ref, surge_ref_mps)
+    ]
+    travelled = torch.zeros(n, dtype=torch.float64)
+    model, control = model_constants(p)
+    threads = min(torch.get_num_threads(), numba.config.NUMBA_NUM_THREADS)
+    substeps = _substeps if n <= BLOCK or threads == 1 else _substeps_parallel
+    numba.set_num_threads(threads)
+    x, y, psi, u, v, r = rows.numpy()
+    substeps(
+        x, y, psi, u, v, r, t.numpy(), refs[0].numpy(), refs[1].numpy(), model, control,
+        p.n_substeps, p.dt_s / p.n_substeps, travelled.numpy(),
+    )  # fmt: skip
+    out = rows.T.to(device, dtype)
+    return (
+        out[:, :3].contiguous(),
+        out[:, 3:].contiguous(),
+        t.to(device, dtype),
+        travelled.to(device, dtype),
+    )
