@@ -121,6 +121,39 @@ def test_soft_update_is_eq4():
         torch.testing.assert_close(new, 0.25 * theta + 0.75 * old)
 
 
+def test_the_fused_soft_update_is_torchrls_also_after_a_checkpoint_load():
+    """Every tensor torchrl's own ``SoftUpdate.step`` moves, moved alike, before and after the
+    loss loads a state dict (a resume), and with both sources changed by hand."""
+    from torchrl.objectives import SoftUpdate
+
+    torch.manual_seed(4)
+    cfg = small_cfg(hidden_sizes=[3], tau=0.25)
+    _, _, loss, fused, _ = build(cfg)
+    reference_loss = copy.deepcopy(loss)
+    reference = SoftUpdate(reference_loss, tau=cfg.tau)  # may sync targets: before perturbing
+    perturb_targets(loss)
+    reference_loss.load_state_dict(loss.state_dict())
+
+    def targets(of):
+        return [p.detach().clone() for p in of.target_actor_network_params.values(True, True)] + [
+            p.detach().clone() for p in of.target_value_network_params.values(True, True)
+        ]
+
+    for _ in range(2):
+        fused.step()
+        reference.step()
+        for a, b in zip(targets(loss), targets(reference_loss), strict=True):
+            torch.testing.assert_close(a, b)
+        state = copy.deepcopy(loss.state_dict())
+        online = [k for k in state if k.startswith(("actor_network", "value_network"))]
+        assert any(k.endswith("weight") for k in online)
+        for key in online:
+            if key.endswith("weight"):
+                state[key] = state[key] + 1.0  # the online nets move (a load, a resume)
+        loss.load_state_dict(state)
+        reference_loss.load_state_dict(state)
+
+
 def test_critic_target_is_eq1():
     torch.manual_seed(0)
     cfg = small_cfg(gamma=0.9)

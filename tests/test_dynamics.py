@@ -437,3 +437,35 @@ def test_the_compiled_sine_and_cosine_are_libms_to_a_few_ulps():
     sin, cos = both(x)
     np.testing.assert_allclose(sin, np.sin(x), rtol=0, atol=1e-15)
     np.testing.assert_allclose(cos, np.cos(x), rtol=0, atol=1e-15)
+
+
+def test_the_parallel_compiled_path_is_the_serial_one():
+    """Over 512 boats with two threads the blocks of boats run in parallel: the same result."""
+    from usv_rl.fossen_compiled import BLOCK
+
+    p = coupled_params()
+    gen = torch.Generator().manual_seed(5)
+    n = 2 * BLOCK + 77
+    eta = torch.randn(n, 3, generator=gen, dtype=F64) * 50
+    nu = torch.rand(n, 3, generator=gen, dtype=F64)
+    steer = torch.rand(n, generator=gen, dtype=F64) * 2 - 1
+    threads = torch.get_num_threads()
+    try:
+        torch.set_num_threads(2)
+        parallel = fossen_step(eta, nu, 0.0, steer, None, p, INTEGRATORS["compiled"])
+        torch.set_num_threads(1)
+        serial = fossen_step(eta, nu, 0.0, steer, None, p, INTEGRATORS["compiled"])
+    finally:
+        torch.set_num_threads(threads)
+    for a, b in zip(parallel, serial, strict=True):
+        torch.testing.assert_close(a, b, rtol=0, atol=0)
+
+
+def test_the_compiled_loop_leaves_its_inputs_alone():
+    p = coupled_params()
+    eta, nu = torch.zeros(2, 3, dtype=F64), torch.ones(2, 3, dtype=F64)
+    t = torch.tensor([5.0, 7.0], dtype=F64)
+    before = (eta.clone(), nu.clone(), t.clone())
+    _, _, t1, _ = INTEGRATORS["compiled"](eta, nu, t, torch.zeros(2, dtype=F64), nu[:, 0], p)
+    assert all(torch.equal(a, b) for a, b in zip((eta, nu, t), before, strict=True))
+    assert t1.tolist() == [5.0 + p.dt_s, 7.0 + p.dt_s]

@@ -99,7 +99,8 @@ def kinematic_step(
 class Integrator(StrEnum):
     """How the RK4 sub-steps of one env step are run (the same equations and sub-steps)."""
 
-    compiled = "compiled"  # one machine-code loop per boat (numba, CPU): usv_rl.fossen_compiled
+    compiled = "compiled"  # machine code (numba) on the CPU, usv_rl.fossen_compiled; an env on
+    # another device runs the tensor loop
     torch = "torch"  # tensor operations, any device: fossen_step_to_refs
 
 

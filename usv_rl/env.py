@@ -141,7 +141,7 @@ class USVEnv(EnvBase):
         self.fossen_params = env_cfg.fossen
         self.fossen_integrate = (
             fossen_step_to_refs_compiled
-            if env_cfg.fossen.integrator == Integrator.compiled
+            if env_cfg.fossen.integrator == Integrator.compiled and self.device.type == "cpu"
             else fossen_step_to_refs
         )
 

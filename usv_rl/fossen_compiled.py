@@ -12,6 +12,7 @@ beside this file, under ``__pycache__``); about 30 s the first time."""
 from __future__ import annotations
 
 import math
+import os
 
 import numba
 import numpy as np
@@ -21,7 +22,8 @@ from usv_rl.dynamics import Fossen3DOFParams, current_velocity, inverse_mass, wi
 
 # numba's own thread pool, not a second OpenMP runtime beside torch's: two OpenMP pools on the
 # same cores made every torch operation between two 3-DOF steps ~25x slower here.
-numba.config.THREADING_LAYER = "workqueue"
+if "NUMBA_THREADING_LAYER" not in os.environ:  # a user's choice stands
+    numba.config.THREADING_LAYER = "workqueue"
 TWO_PI = 2.0 * math.pi
 PIO2_HI = 1.5707963267341256  # pi / 2 in two parts (Cody-Waite): hi has 33 significant bits,
 PIO2_LO = 6.077100506506192e-11  # so q * PIO2_HI is exact for |q| < 2^20
@@ -183,7 +185,7 @@ def fossen_step_to_refs_compiled(
     dtype, device = eta.dtype, eta.device
     rows = torch.cat((eta, nu), dim=-1).detach().to("cpu", torch.float64).T.contiguous()
     n = rows.shape[1]
-    t = torch.as_tensor(t_s, dtype=torch.float64).detach().cpu().expand(n).contiguous()
+    t = torch.as_tensor(t_s, dtype=torch.float64).detach().cpu().expand(n).clone()  # own copy
     refs = [
         ref.detach().to("cpu", torch.float64).contiguous() for ref in (heading_ref, surge_ref_mps)
     ]

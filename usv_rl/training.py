@@ -422,8 +422,12 @@ def record_line(record: dict[str, Any]) -> str:
 def finish(run: Run) -> TrainResult:
     """The final greedy evaluation (eval.json), learning curves, artifacts and eval metrics."""
     cfg, run_dir, history = run.cfg, run.run_dir, run.history
+    last = copy.deepcopy(run.agent.greedy_policy.state_dict())  # the actor the loss trains
     policy_frames = select_policy(run.agent, run.best, cfg.budget.keep_best, run.counters["frames"])
-    records = evaluate_agent_sets(cfg, run.agent, run_dir)
+    try:
+        records = evaluate_agent_sets(cfg, run.agent, run_dir)
+    finally:  # a checkpoint written after this (Ctrl-C, a crash) holds the last policy
+        run.agent.greedy_policy.load_state_dict(last)
     for record in records.values():
         record["policy_at_frames"] = policy_frames
     eval_path = write_json(records, run_dir / "eval.json")

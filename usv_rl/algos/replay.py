@@ -216,9 +216,10 @@ class FusedSoftUpdate(SoftUpdate):
         for key in self._sources.keys(include_nested=True, leaves_only=True):
             key = key if isinstance(key, tuple) else (key,)
             target = self._targets.get(("target_" + key[0], *key[1:]))
-            self._source_tensors.append(self._sources.get(key).data)
-            self._target_tensors.append(target.data)
+            self._source_tensors.append(self._sources.get(key))  # the parameters themselves,
+            self._target_tensors.append(target)  # which a .to() or a load keeps
 
+    @torch.no_grad()
     def step(self) -> None:
         """One soft update of every target tensor at once."""
         torch._foreach_lerp_(self._target_tensors, self._source_tensors, 1.0 - self.eps)

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import copy
 import multiprocessing
+import signal
 import sys
 import time
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -93,19 +94,31 @@ def run_jobs(jobs: list[tuple[Any, ...]], workers: int, out_dir: Path) -> list[d
             write_tables(aggregate(runs), out_dir)
         return runs
     context = multiprocessing.get_context("spawn")  # no torch / OpenMP state forked
-    with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-        pending: set[Future] = {pool.submit(one_run, *job) for job in jobs}
-        try:
-            while pending:
-                done, pending = wait(pending, return_when=FIRST_COMPLETED)
-                for future in done:
-                    runs.append(future.result())  # a failed run stops the table, as at workers=1
-                write_tables(aggregate(runs), out_dir)
-        except BaseException:
-            for future in pending:
-                future.cancel()
-            raise
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_worker_init)
+    pending: set[Future] = set()
+    try:
+        pending = {pool.submit(one_run, *job) for job in jobs}
+        while pending:
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for future in done:
+                runs.append(future.result())  # a failed run stops the table, as at workers=1
+            write_tables(aggregate(runs), out_dir)
+    except BaseException:  # Ctrl-C or a failed run: the running trainings stop as on SIGTERM
+        for future in pending:
+            future.cancel()
+        for process in list(getattr(pool, "_processes", {}).values()):
+            if process.is_alive():
+                process.terminate()  # SIGTERM: train() checkpoints and marks its run KILLED
+        raise
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
     return runs
+
+
+def _worker_init() -> None:
+    """A worker ignores Ctrl-C (the terminal sends it to every process): the parent, which
+    sees it too, stops the running trainings with SIGTERM, once."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def planned_jobs(cfg: DictConfig, user: list[str], out_dir: Path) -> list[tuple[Any, ...]]:
