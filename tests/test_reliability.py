@@ -186,8 +186,14 @@ def test_a_stop_signal_saves_what_finished_and_marks_the_run_killed(tmp_path, mo
     store = tmp_path / "store"
     cfg = compose(["algo=a2c_smoke", *QUICK, f"logger.store_dir={store}"])
     before = signal.getsignal(signal.SIGHUP)  # SIG_IGN under nohup, else SIG_DFL
-    with pytest.raises(SystemExit) as stopped:
-        training.train(cfg, tmp_path / "run")
+    # Ctrl-C at a terminal meets Python's own SIGINT handler; a shell's background job starts
+    # with SIGINT ignored, which this test must not depend on
+    sigint = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(SystemExit) as stopped:
+            training.train(cfg, tmp_path / "run")
+    finally:
+        signal.signal(signal.SIGINT, sigint)
     assert stopped.value.code == 130
     state = torch.load(tmp_path / "run" / "checkpoint.pt", weights_only=False)
     assert state["counters"]["iteration"] == 2 and state["counters"]["frames"] == 512
