@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 from omegaconf import OmegaConf
 
-from usv_rl.algos import make_agent, restore_agent, select_policy
+from usv_rl.algos import make_agent, restore_evaluated_policy
 from usv_rl.checkpoint import CHECKPOINT_NAME, load_checkpoint
 from usv_rl.env import make_env
 from usv_rl.errors import UsvConfigError
@@ -69,8 +69,7 @@ def greedy_paths(cfg: Any, checkpoint: Path) -> dict[str, list[list[float]]]:
     some_map = list(first_maps.values())[:1]  # the agent's env needs no whole random pool
     agent = make_agent(cfg.algo, make_env(cfg, cfg.algo.num_envs, seed=cfg.seed, maps=some_map))
     state = load_checkpoint(checkpoint)
-    restore_agent(agent, state["agent"], checkpoint)
-    select_policy(agent, state.get("best"), cfg.budget.keep_best, state["counters"]["frames"])
+    restore_evaluated_policy(agent, state, checkpoint, cfg.budget.keep_best)
     still = figure_cfg(cfg)
     paths = {}
     for name, m in first_maps.items():

@@ -81,6 +81,15 @@ def select_policy(
     return int(best["frames"])
 
 
+def restore_evaluated_policy(
+    agent: Agent, state: Mapping[str, Any], source: str | Path, keep_best: bool
+) -> int:
+    """A checkpoint's agent with the policy training's own final evaluation sailed (the best
+    check's when ``keep_best``); the frames that policy had seen."""
+    restore_agent(agent, state["agent"], source)
+    return select_policy(agent, state.get("best"), keep_best, state["counters"]["frames"])
+
+
 def make_agent(cfg_algo: Any, env: EnvBase) -> Agent:
     """The agent named by ``cfg_algo.name`` (a config node or its schema), built for ``env``."""
     name = cfg_algo.name

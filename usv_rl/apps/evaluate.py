@@ -15,7 +15,7 @@ from pathlib import Path
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
-from usv_rl.algos import make_agent, restore_agent, select_policy
+from usv_rl.algos import make_agent, restore_evaluated_policy
 from usv_rl.checkpoint import load_checkpoint
 from usv_rl.config import hydra_app, with_overrides
 from usv_rl.env import make_env
@@ -41,9 +41,7 @@ def cli(cfg: DictConfig) -> None:
     counts = {"eval_episodes": cfg.episodes, "eval_maps": cfg.episodes}
     trained = OmegaConf.merge(trained, {"budget": counts, "logger": {"backend": "none"}})
     agent = make_agent(trained.algo, make_env(trained, batch_size=trained.algo.num_envs))
-    restore_agent(agent, state["agent"], cfg.checkpoint)
-    frames = state["counters"]["frames"]
-    policy_frames = select_policy(agent, state.get("best"), trained.budget.keep_best, frames)
+    policy_frames = restore_evaluated_policy(agent, state, cfg.checkpoint, trained.budget.keep_best)
     records = evaluate_agent_sets(trained, agent, out.parent)
     for record in records.values():
         record["policy_at_frames"] = policy_frames
