@@ -107,11 +107,85 @@ def test_follower_config_follows_env_and_validates():
     assert compose(["planner.follower.lookahead_cells=7"], "plan").planner.follower == {
         "lookahead_cells": 7.0,
         "acceptance_cells": 2.0,
+        "guidance": "ilos",
+        "integral_gain": 0.25,
     }
     with pytest.raises(UsvConfigError, match=r"^planner.follower.lookahead_cells: 0.0 must be"):
         FollowerConfig(lookahead_cells=0.0)
+    with pytest.raises(UsvConfigError, match=r"^planner.follower.integral_gain: 2.0 must be"):
+        FollowerConfig(integral_gain=2.0)
+    with pytest.raises(UsvConfigError, match=r"planner.follower.guidance"):
+        compose(["planner.follower.guidance=pid"], "plan")
     with pytest.raises(UsvConfigError, match=r"paths\[0\]"):
         LOSFollower([np.zeros((0, 2))], FollowerConfig(), 30.0)
+
+
+# A steady cross current on a straight leg: the calm 3-DOF model with only the current on.
+CROSS_CURRENT = [
+    "env=fossen3dof",
+    "env.fossen.disturbances=true",
+    "env.fossen.wave=false",
+    "env.fossen.wind=false",
+    "env.fossen.current_speed_mps=0.5",
+    "env.fossen.current_toward_deg=90",  # toward +y: across the eastbound leg
+]
+
+
+@pytest.mark.parametrize("lookahead", [5.0, 8.0])
+def test_ilos_removes_the_steady_offset_of_plain_los_under_a_cross_current(lookahead):
+    # Plain LOS settles where the boat, pointing at the look-ahead point Delta ahead from an
+    # offset y, crabs against the current: U sin(atan(y / Delta)) = c, so
+    # y = Delta tan(asin(c / U)) with U = 2.5 m/s through the water and c = 0.5 m/s.
+    expected_offset = lookahead * math.tan(math.asin(0.5 / 2.5))
+    leg = np.array([[20.0, 100.0], [190.0, 100.0]])
+    m = open_map(leg[0], leg[-1])
+    cfg = compose(CROSS_CURRENT)
+    offsets = {}
+    for guidance in ("los", "ilos"):
+        env = make_env(cfg, maps=[m])
+        config = FollowerConfig(lookahead_cells=lookahead, guidance=guidance)
+        result = run_episodes(env, LOSFollower([leg], config, max_turn_deg(cfg.env)))
+        assert bool(result["success"][0])
+        track = result["trajectories"][0]
+        offsets[guidance] = track[-6:, 1] - 100.0  # the last 6 steps: 30 s of a steady leg
+    np.testing.assert_allclose(offsets["los"], expected_offset, rtol=0.02)
+    assert np.abs(offsets["ilos"]).max() < 0.05 * expected_offset
+
+
+def test_ilos_integral_starts_at_zero_each_episode():
+    leg = np.array([[20.0, 100.0], [190.0, 100.0]])
+    env = make_env(compose(CROSS_CURRENT), maps=[open_map(leg[0], leg[-1])])
+    follower = LOSFollower([leg], FollowerConfig(), max_turn_deg(env.env_cfg))
+    first = run_episodes(env, follower)
+    assert follower.integral.abs().sum() > 0  # the drift was integrated ...
+    again = run_episodes(env, follower)  # ... and is_init resets it: the same episode again
+    np.testing.assert_allclose(again["trajectories"][0], first["trajectories"][0], atol=1e-4)
+
+
+def test_margin_is_planned_where_the_map_allows_it():
+    # Through the 4-cell door only at clearance 1: margin 3 tries 4, 3 and 2 cells first.
+    door = Map(
+        size=(100, 60),
+        cell_size_m=5.0,
+        start=(10.0, 30.0),
+        goal=(90.0, 30.0),
+        obstacles=((45.0, 0.0, 55.0, 28.0), (45.0, 32.0, 55.0, 60.0)),
+    )
+    wall = Map(
+        size=(100, 60),
+        cell_size_m=5.0,
+        start=(10.0, 30.0),
+        goal=(90.0, 30.0),
+        obstacles=((45.0, 0.0, 55.0, 40.0),),
+    )
+    cfg = compose(["map.clearance_cells=1", "planner.margin_cells=3"], "plan")
+    record, _, paths = plan_and_sail(cfg, maps=[door, wall])
+    assert record["planned_clearance_cells_per_map"] == [1.0, 4.0]
+    # Around the wall's top end (y = 40) with 4 cells clear: the path's highest point.
+    assert paths[1][:, 1].max() >= 44.0
+    plain = compose(["map.clearance_cells=1", "planner.margin_cells=0"], "plan")
+    _, _, plain_paths = plan_and_sail(plain, maps=[wall])
+    assert plain_paths[0][:, 1].max() < 42.0
 
 
 def test_astar_plan_on_paper_sails_without_collisions():

@@ -9,6 +9,21 @@ segment end instead makes the boat overshoot the bend into the wall. The boat mo
 segment when it is within ``acceptance_cells`` of the segment's end or has passed it (projection
 beyond the end). All boats are handled with tensor ops; the only Python loop walks over waypoints
 when several short segments are passed in one step.
+
+Plain LOS under a steady cross current or wind ends a straight leg with a steady offset (the boat
+points at the look-ahead point and drifts; the offset is where the two balance). ``guidance=ilos``
+adds integral line-of-sight guidance (Borhaug, Pavlov & Pettersen, IEEE CDC 2008): an integral of
+the cross-track error shifts the aim sideways until the offset is gone, i.e. the boat crabs into
+the drift. The integral is kept as a world-frame vector (the drift is a world-frame quantity), of
+which each segment uses the part along its own normal; per env step k, with cross-track error
+y_k (cells, left of the segment positive), look-ahead Delta and gain kappa::
+
+    I_k = I_{k-1} + y_k n Delta^2 / (Delta^2 + (y_k + kappa I_{k-1}.n)^2)   (anti-windup)
+    aim = look-ahead point - kappa (I_k.n) n
+
+The integral is held while the boat turns (the look-ahead point past the segment's end, or the
+last steer command above half the authority): a corner's cross-track error and its overshoot are
+the turn, not drift, and integrating them made the boat swing wide into the next obstacle.
 """
 
 from __future__ import annotations
@@ -16,6 +31,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from enum import StrEnum
 from typing import Any
 
 import numpy as np
@@ -28,14 +44,24 @@ from usv_rl.errors import UsvConfigError
 from usv_rl.fields import check_fields, ranged
 
 
+class Guidance(StrEnum):
+    """How the follower turns the look-ahead point into a heading."""
+
+    los = "los"  # steer at the look-ahead point
+    ilos = "ilos"  # ... shifted sideways by the cross-track integral (corrects steady drift)
+
+
 @dataclass
 class FollowerConfig:
     """LOS guidance settings (``planner.follower``)."""
 
-    # One kinematic step (5 cells): shorter look-aheads zig-zag, longer ones cut the corners of
-    # grid paths that run 1-2 cells from obstacles (tuned on A* plans of 64 maps).
-    lookahead_cells: float = ranged(5.0, gt=0)
+    # 1.6 kinematic steps: shorter look-aheads zig-zag and make the 3-DOF boat overshoot sharp
+    # bends; longer ones cut corners (chosen with planner.margin_cells=3 on 40 random maps of
+    # seed 1, never the held-out seed, in the kinematic, calm and disturbed 3-DOF worlds).
+    lookahead_cells: float = ranged(8.0, gt=0)
     acceptance_cells: float = ranged(2.0, ge=0)
+    guidance: Guidance = Guidance.ilos
+    integral_gain: float = ranged(0.25, ge=0, lt=2)  # kappa, per env step (ilos only)
 
     def __post_init__(self) -> None:
         check_fields(self, "planner.follower")
@@ -92,6 +118,8 @@ class LOSFollower(TensorDictModuleBase):
         self.register_buffer("arc_length", arc)  # [N, K] path length up to each waypoint
         steer_set = None if discrete_steer is None else torch.tensor(discrete_steer)
         self.register_buffer("discrete_steer", steer_set)
+        self.register_buffer("integral", torch.zeros(len(waypoints), 2))  # [N, 2] cells (ilos)
+        self.register_buffer("last_steer", torch.zeros(len(waypoints)))  # [N] the last command
         self.max_turn_rad = math.radians(max_turn_deg)
 
     @property
@@ -103,8 +131,13 @@ class LOSFollower(TensorDictModuleBase):
         """Send the boats in ``mask`` (all when None) back to their first segment."""
         if mask is None:
             self.segment.zero_()
+            self.integral.zero_()
+            self.last_steer.zero_()
         else:
-            self.segment.masked_fill_(mask.reshape(-1).to(self.segment.device), 0)
+            mask = mask.reshape(-1).to(self.segment.device)
+            self.segment.masked_fill_(mask, 0)
+            self.integral.masked_fill_(mask[:, None], 0.0)
+            self.last_steer.masked_fill_(mask, 0.0)
 
     def _segment_ends(self) -> tuple[torch.Tensor, torch.Tensor]:
         """Start and end points [N, 2] of every boat's current segment."""
@@ -152,6 +185,27 @@ class LOSFollower(TensorDictModuleBase):
         p0, p1 = self.waypoints[rows, start], self.waypoints[rows, end]
         return p0 + (p1 - p0) * weight
 
+    def aim_point(self, position: torch.Tensor) -> torch.Tensor:
+        """The point [N, 2] to steer at: the look-ahead point, shifted by the ILOS integral."""
+        target = self.lookahead_point(position)
+        if self.config.guidance == Guidance.los:
+            return target
+        a, b = self._segment_ends()
+        delta = b - a
+        normal = torch.stack([-delta[:, 1], delta[:, 0]], dim=-1)
+        normal = normal / delta.norm(dim=-1, keepdim=True).clamp(min=1e-9)  # left unit normal
+        cross_track = ((position - a) * normal).sum(-1)  # [N] cells, left positive
+        kappa, lookahead = self.config.integral_gain, self.config.lookahead_cells
+        shift = cross_track + kappa * (self.integral * normal).sum(-1)
+        weight = lookahead**2 / (lookahead**2 + shift**2)
+        # Held while turning (look-ahead point past this segment's end, or the last steer above
+        # half the authority): a corner's cross-track error and its overshoot are the turn, not
+        # drift.
+        straight = (target - a).norm(dim=-1) < delta.norm(dim=-1)
+        straight &= self.last_steer.abs() <= 0.5
+        self.integral += (weight * cross_track * straight)[:, None] * normal
+        return target - kappa * (self.integral * normal).sum(-1, keepdim=True) * normal
+
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         """Write the LOS action for every boat into ``tensordict``."""
         position = tensordict["position"].to(self.waypoints)
@@ -159,9 +213,10 @@ class LOSFollower(TensorDictModuleBase):
         if "is_init" in tensordict.keys():  # noqa: SIM118
             self.reset(tensordict["is_init"])
         self._advance(position)
-        to_target = self.lookahead_point(position) - position
+        to_target = self.aim_point(position) - position
         bearing = torch.atan2(to_target[:, 1], to_target[:, 0])
         steer = (wrap_angle(bearing - heading) / self.max_turn_rad).clamp(-1.0, 1.0)
+        self.last_steer = steer
         if self.discrete_steer is None:
             action = torch.stack([steer, torch.ones_like(steer)], dim=-1)
         else:

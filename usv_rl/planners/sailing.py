@@ -54,6 +54,10 @@ class PlannerConfig:
 
     name: PlannerName = PlannerName.astar
     clearance_cells: float | None = ranged(None, ge=0)  # None: the map's clearance_cells
+    # Extra clearance planned for where the map allows it (a map that is unreachable with it,
+    # or whose start or goal lies within it, is planned at clearance_cells alone): room for the
+    # follower's corner cutting and drift.
+    margin_cells: float = ranged(0.0, ge=0)
     follower: FollowerConfig = field(default_factory=FollowerConfig)
 
     def __post_init__(self) -> None:
@@ -78,6 +82,20 @@ def map_label(cfg: Any, maps: Sequence[Map]) -> str:
     return cfg.map.name or str(cfg.map.source)
 
 
+def plan_with_margin(
+    plan: Callable[..., np.ndarray], m: Map, clearance: float, margin: float
+) -> tuple[np.ndarray, float]:
+    """The plan at the largest of ``clearance + margin``, ``clearance + margin - 1``, ... (cells)
+    that the map allows, ``clearance`` last; and the clearance it was planned at."""
+    extra = margin
+    while extra > 0:
+        try:
+            return plan(m, clearance + extra), clearance + extra
+        except UsvConfigError:  # start or goal within it, or no way through with it
+            extra -= 1.0
+    return plan(m, clearance), clearance
+
+
 def plan_and_sail(
     cfg: Any, maps: Sequence[Map] | None = None
 ) -> tuple[dict[str, Any], dict[str, Any], list[np.ndarray]]:
@@ -98,11 +116,13 @@ def plan_and_sail(
     maps = planning_maps(cfg) if maps is None else list(maps)
 
     plan(maps[0], clearance)  # untimed warm-up: the first call pays one-off allocation costs
-    paths, times_ms = [], []
+    paths, times_ms, planned_clearances = [], [], []
     for m in maps:
         tick = time.perf_counter()
-        paths.append(plan(m, clearance))
+        path, used = plan_with_margin(plan, m, clearance, float(planner.margin_cells))
         times_ms.append((time.perf_counter() - tick) * 1000.0)
+        paths.append(path)
+        planned_clearances.append(used)
     planned_m = [path_length(p) * m.cell_size_m for p, m in zip(paths, maps, strict=True)]
     shortest_m = [shortest_path_length_m(m, clearance) for m in maps]
 
@@ -132,6 +152,7 @@ def plan_and_sail(
             "shortest_path_length_m": float(np.mean(shortest_m)),
             "shortest_path_length_m_per_map": shortest_m,
             "clearance_cells": clearance,
+            "planned_clearance_cells_per_map": planned_clearances,
         }
     )
     return record, per_boat, paths
