@@ -46,6 +46,17 @@ def open_map(start, goal, heading_deg=0.0) -> Map:
     )
 
 
+def door_map() -> Map:
+    """A wall with a 4-cell door: open at clearance 1, shut at clearance 2 and more."""
+    return Map(
+        size=(100, 60),
+        cell_size_m=5.0,
+        start=(10.0, 30.0),
+        goal=(90.0, 30.0),
+        obstacles=((45.0, 0.0, 55.0, 28.0), (45.0, 32.0, 55.0, 60.0)),
+    )
+
+
 def sail(paths, maps, overrides=()):
     cfg = compose(list(overrides))
     env = make_env(cfg, batch_size=len(maps), maps=maps)
@@ -164,13 +175,7 @@ def test_ilos_integral_starts_at_zero_each_episode():
 
 def test_margin_is_planned_where_the_map_allows_it():
     # Through the 4-cell door only at clearance 1: margin 3 tries 4, 3 and 2 cells first.
-    door = Map(
-        size=(100, 60),
-        cell_size_m=5.0,
-        start=(10.0, 30.0),
-        goal=(90.0, 30.0),
-        obstacles=((45.0, 0.0, 55.0, 28.0), (45.0, 32.0, 55.0, 60.0)),
-    )
+    door = door_map()
     wall = Map(
         size=(100, 60),
         cell_size_m=5.0,
@@ -216,13 +221,7 @@ def test_plan_on_random_maps_one_boat_each():
 
 def test_planner_unreachable_at_larger_clearance():
     # A 4-cell door: open at clearance 1, shut at clearance 3 (the planner's error path).
-    door = Map(
-        size=(100, 60),
-        cell_size_m=5.0,
-        start=(10.0, 30.0),
-        goal=(90.0, 30.0),
-        obstacles=((45.0, 0.0, 55.0, 28.0), (45.0, 32.0, 55.0, 60.0)),
-    )
+    door = door_map()
     plan_and_sail(compose(["planner.clearance_cells=1"], "plan"), maps=[door])
     with pytest.raises(UsvConfigError, match="unreachable"):
         plan_and_sail(compose(["planner.clearance_cells=3"], "plan"), maps=[door])
