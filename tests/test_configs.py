@@ -118,7 +118,12 @@ def test_schemas_hold_every_default_and_group_options_only_what_differs():
 def test_global_options_state_only_what_they_change(group, name):
     """Every value an experiment or preset sets differs from the config it is applied to."""
     defaults, body = raw(CONF / group / f"{name}.yaml")
-    overrides = [f"{k.split()[-1].lstrip('/')}={v}" for d in defaults for k, v in d.items()]
+    # `override /env: x` entries, and plain names: another option of the same group it extends
+    overrides = [
+        f"+{group}={d}" if isinstance(d, str) else f"{k.split()[-1].lstrip('/')}={v}"
+        for d in defaults
+        for k, v in ([(None, None)] if isinstance(d, str) else d.items())
+    ]
     before = leaves(as_plain(compose(overrides, APP_OF_GROUP.get(group, "config"))))
     same = {k: v for k, v in leaves(body).items() if before.get(k, object()) == v}
     assert not same, same

@@ -13,6 +13,7 @@ from scipy.integrate import solve_ivp
 from usv_rl.dynamics import (
     Fossen3DOFParams,
     KinematicParams,
+    flow_velocities,
     fossen_rhs,
     fossen_step,
     fossen_step_to_refs,
@@ -396,6 +397,82 @@ def test_a_disturbed_episode_at_the_default_sub_steps_follows_solve_ivp(integrat
     assert np.abs(got[:, 3:] - want[:, 3:]).max() < 5e-4  # m/s, rad/s (2e-4)
 
 
+DRAWN = dict(
+    current_speed_mps_range=[0.0, 1.0],
+    current_toward_deg_range=[-180.0, 180.0],
+    wind_speed_mps_range=[0.0, 12.0],
+    wind_from_deg_range=[0.0, 360.0],
+)
+
+
+def as_fixed(p: Fossen3DOFParams, current: list[float], wind: list[float]) -> Fossen3DOFParams:
+    """``p`` with one boat's drawn current and wind written as its fixed speeds and angles."""
+    return replace(
+        p,
+        current_speed_mps=math.hypot(*current),
+        current_toward_deg=math.degrees(math.atan2(current[1], current[0])),
+        wind_speed_mps=math.hypot(*wind),
+        wind_from_deg=math.degrees(math.atan2(wind[1], wind[0])) + 180.0,
+        **{name: None for name in DRAWN},
+    )
+
+
+@pytest.mark.parametrize("integrator", INTEGRATORS)
+def test_each_boat_sails_its_own_drawn_current_and_wind_as_solve_ivp_does(integrator):
+    """Three boats, each with its own drawn current and wind, 5 env steps: each follows the
+    oracle run with that boat's flows as the fixed ones."""
+    p = coupled_params(**DRAWN)
+    gen = torch.Generator().manual_seed(3)
+    current, wind = flow_velocities(p, 3, gen)
+    assert len({tuple(row) for row in current.tolist()}) == 3  # three different currents
+    assert (current.norm(dim=-1) <= 1.0).all() and (wind.norm(dim=-1) <= 12.0).all()
+    actions = (torch.rand(5, 2, generator=gen, dtype=F64) * 2 - 1).tolist()
+    eta0 = torch.tensor([[10.0, 20.0, 0.5], [50.0, 0.0, -2.0], [0.0, 0.0, 3.0]], dtype=F64)
+    nu0 = torch.tensor([[1.0, 0.0, 0.0], [2.0, 0.1, 0.0], [0.0, 0.0, 0.1]], dtype=F64)
+    eta, nu, t = eta0, nu0, 0.0
+    for steer, speed in actions:
+        steer_t, speed_t = torch.full((3,), steer, dtype=F64), torch.full((3,), speed, dtype=F64)
+        eta, nu, t, _ = fossen_step(
+            eta, nu, t, steer_t, speed_t, p, INTEGRATORS[integrator], (current, wind)
+        )
+    for i in range(3):
+        boat = as_fixed(p, current[i].tolist(), wind[i].tolist())
+        want = oracle_episode(to_state(eta0[i : i + 1], nu0[i : i + 1])[0], actions, boat)[-1]
+        got = to_state(eta[i : i + 1], nu[i : i + 1])[0]
+        assert np.abs(got[:2] - want[:2]).max() < 0.02
+        assert abs((got[2] - want[2] + math.pi) % (2 * math.pi) - math.pi) < 2e-4
+        assert np.abs(got[3:] - want[3:]).max() < 5e-4
+
+
+def test_flow_draws_are_seeded_and_switched_off_with_the_disturbances():
+    p = coupled_params(**DRAWN)
+    a = flow_velocities(p, 4, torch.Generator().manual_seed(1))
+    b = flow_velocities(p, 4, torch.Generator().manual_seed(1))
+    c = flow_velocities(p, 4, torch.Generator().manual_seed(2))
+    torch.testing.assert_close(a, b)
+    assert not torch.equal(a[0], c[0])
+    calm = flow_velocities(replace(p, disturbances=False), 4, torch.Generator().manual_seed(1))
+    assert all(bool((f == 0).all()) for f in calm)
+    # A fixed range [v, v] is the fixed value v: the paper's current, toward the west.
+    fixed = coupled_params(current_speed_mps_range=[0.5, 0.5], current_toward_deg_range=[180, 180])
+    current, wind = flow_velocities(fixed, 2)
+    torch.testing.assert_close(current, torch.tensor([[-0.5, 0.0]] * 2, dtype=F64))
+    torch.testing.assert_close(wind, torch.tensor([[0.0, -8.0]] * 2, dtype=F64))
+
+
+@pytest.mark.parametrize(
+    "field, value, message",
+    [
+        ("current_speed_mps_range", [1.0, 0.5], "low <= high"),
+        ("wind_speed_mps_range", [-1.0, 2.0], "low >= 0"),
+        ("wind_from_deg_range", [0.0], r"\[low, high\]"),
+    ],
+)
+def test_bad_flow_ranges_name_the_field(field, value, message):
+    with pytest.raises(UsvConfigError, match=rf"^env.fossen.{field}: .*{message}"):
+        Fossen3DOFParams(**{field: value})
+
+
 def test_the_compiled_loop_is_the_tensor_loop_over_an_episode_of_many_boats():
     p = coupled_params()
     gen = torch.Generator().manual_seed(3)
@@ -457,8 +534,10 @@ def test_the_parallel_compiled_path_is_the_serial_one():
         serial = fossen_step(eta, nu, 0.0, steer, None, p, INTEGRATORS["compiled"])
     finally:
         torch.set_num_threads(threads)
+    # The same arithmetic; the two compilations may contract multiply-adds differently
+    # (differences ~1e-14 m), so equal to far below any physical tolerance.
     for a, b in zip(parallel, serial, strict=True):
-        torch.testing.assert_close(a, b, rtol=0, atol=0)
+        torch.testing.assert_close(a, b, rtol=0, atol=1e-10)
 
 
 def test_the_compiled_loop_leaves_its_inputs_alone():

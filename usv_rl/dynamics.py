@@ -149,6 +149,12 @@ class Fossen3DOFParams:
     wind: bool = True
     wind_speed_mps: float = ranged(8.0, ge=0)
     wind_from_deg: float = ranged(90.0)  # from the north, so it blows toward -y
+    # Drawn per episode: a [low, high] range replaces the fixed value above; every reset draws
+    # each boat's value uniformly from it (the env's seeded generator). None: the fixed value.
+    current_speed_mps_range: list[float] | None = None
+    current_toward_deg_range: list[float] | None = None
+    wind_speed_mps_range: list[float] | None = None
+    wind_from_deg_range: list[float] | None = None
     # Wind drag, N per (m/s)^2 (N m per (m/s)^2 for yaw), ~0.5 rho_air C_d A for a ~1 m model
     # boat: 8 m/s abeam gives ~1 N sideways (0.25 m/s sway drift with d22 = 4), the same order as
     # the wave forces; c_n = c_y * 0.13 m (centre of pressure slightly forward of the centre).
@@ -159,6 +165,18 @@ class Fossen3DOFParams:
     def __post_init__(self) -> None:
         where = "env.fossen"
         check_fields(self, where)
+        for name in RANGE_FIELDS:
+            bounds = getattr(self, name)
+            if bounds is None:
+                continue
+            bounds = list(bounds)
+            if len(bounds) != 2 or not all(math.isfinite(b) for b in bounds):
+                raise UsvConfigError(f"{where}.{name}: {bounds} must be [low, high]")
+            if bounds[0] > bounds[1] or (name.endswith("_mps_range") and bounds[0] < 0):
+                raise UsvConfigError(
+                    f"{where}.{name}: {bounds} must have low <= high"
+                    + (" and low >= 0" if name.endswith("_mps_range") else "")
+                )
         det = self.m22 * self.m33 - self.m23 * self.m32
         if not det > 0.0:
             raise UsvConfigError(f"{where}.m22*m33-m23*m32: {det!r} must be > 0 (singular M)")
@@ -174,6 +192,14 @@ class Fossen3DOFParams:
                 f"{where}.kp_surge: {self.kp_surge!r} (+ d11/m11) times the sub-step {h:g} s must"
                 " be < 2 (raise n_substeps)"
             )
+
+
+RANGE_FIELDS = (
+    "current_speed_mps_range",
+    "current_toward_deg_range",
+    "wind_speed_mps_range",
+    "wind_from_deg_range",
+)
 
 
 @functools.lru_cache(maxsize=16)
@@ -204,6 +230,49 @@ def wind_velocity(p: Fossen3DOFParams) -> tuple[float, float]:
     return p.wind_speed_mps * math.cos(toward), p.wind_speed_mps * math.sin(toward)
 
 
+def draws_flows(p: Fossen3DOFParams) -> bool:
+    """Whether the current or the wind is drawn per episode."""
+    return p.disturbances and any(getattr(p, name) is not None for name in RANGE_FIELDS)
+
+
+def flow_velocities(
+    p: Fossen3DOFParams,
+    n: int,
+    generator: torch.Generator | None = None,
+    device: str | torch.device = "cpu",
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """World-frame current and wind velocities [n, 2] (m/s) for n boats: the fixed values, or
+    uniform draws from the ``*_range`` fields; zero where switched off."""
+
+    def value(name: str) -> torch.Tensor:
+        bounds = getattr(p, f"{name}_range")
+        if bounds is None:
+            return torch.full((n,), float(getattr(p, name)), dtype=torch.float64, device=device)
+        low, high = (float(b) for b in bounds)
+        draw = torch.rand(n, generator=generator, dtype=torch.float64, device=device)
+        return low + (high - low) * draw
+
+    def polar(speed: torch.Tensor, toward_deg: torch.Tensor, on: bool) -> torch.Tensor:
+        toward = torch.deg2rad(toward_deg)
+        return torch.stack((speed * toward.cos(), speed * toward.sin()), -1) * float(on)
+
+    current = polar(
+        value("current_speed_mps"), value("current_toward_deg"), p.disturbances and p.current
+    )
+    wind = polar(value("wind_speed_mps"), value("wind_from_deg") + 180.0, p.disturbances and p.wind)
+    return current, wind
+
+
+Flows = tuple[torch.Tensor, torch.Tensor]  # per-boat current and wind [N, 2], m/s
+
+
+def fixed_flows(p: Fossen3DOFParams, like: torch.Tensor) -> Flows:
+    """The fixed current and wind of ``p`` as [N, 2] rows in the dtype/device of ``like``."""
+    rows = torch.tensor([current_velocity(p), wind_velocity(p)], dtype=like.dtype).to(like.device)
+    n = like.shape[0]
+    return rows[0].expand(n, 2), rows[1].expand(n, 2)
+
+
 def wave_force(t_s: torch.Tensor, p: Fossen3DOFParams) -> torch.Tensor:
     """Table 3 ocean disturbance tau_w [N, 3] at times t_s [N] (seconds); zero when off."""
     if not (p.disturbances and p.wave):
@@ -229,14 +298,19 @@ def _coriolis_damping(
 
 
 def _rhs(
-    eta: torch.Tensor, nu: torch.Tensor, tau: torch.Tensor, t_s: torch.Tensor, p: Fossen3DOFParams
+    eta: torch.Tensor,
+    nu: torch.Tensor,
+    tau: torch.Tensor,
+    t_s: torch.Tensor,
+    p: Fossen3DOFParams,
+    flows: Flows,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Eqs. 9-10 with disturbances; see fossen_rhs."""
     psi = eta[..., 2]
     u, v, r = nu.unbind(-1)
     cos, sin = torch.cos(psi), torch.sin(psi)
     # Eq. 9 plus the current: the water moves the boat, nu is the velocity relative to the water.
-    current_x, current_y = current_velocity(p)
+    (current_x, current_y), (wind_x, wind_y) = flows[0].unbind(-1), flows[1].unbind(-1)
     x_dot = cos * u - sin * v + current_x
     y_dot = sin * u + cos * v + current_y
     # Right-hand side of eq. 10: tau + tau_w + tau_wind - C(nu) nu - D nu.
@@ -247,7 +321,6 @@ def _rhs(
         wave_u, wave_v, wave_r = wave_force(t_s, p).unbind(-1)
         f_u, f_v, f_r = f_u + wave_u, f_v + wave_v, f_r + wave_r
     if p.disturbances and p.wind:
-        wind_x, wind_y = wind_velocity(p)
         rel_x, rel_y = wind_x - x_dot, wind_y - y_dot  # apparent wind, world frame
         rel_speed = torch.hypot(rel_x, rel_y)
         rel_bx = cos * rel_x + sin * rel_y  # R(psi)^T: the apparent wind in the body frame
@@ -274,9 +347,17 @@ def fossen_rhs(
     tau: torch.Tensor,
     t_s: torch.Tensor | float,
     p: Fossen3DOFParams,
+    flows: Flows | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """Time derivatives (eta_dot, nu_dot), each [N, 3], of eqs. 9-10 with disturbances."""
-    return _rhs(eta, nu, tau, _time_like(t_s, eta), p)
+    """Time derivatives (eta_dot, nu_dot), each [N, 3], of eqs. 9-10 with disturbances;
+    ``flows``: per-boat current and wind (default: the fixed ones of ``p``)."""
+    flows = fixed_flows(p, eta) if flows is None else _flows_like(flows, eta)
+    return _rhs(eta, nu, tau, _time_like(t_s, eta), p, flows)
+
+
+def _flows_like(flows: Flows, like: torch.Tensor) -> Flows:
+    """``flows`` in the dtype and device of ``like``."""
+    return tuple(f.to(like.device, like.dtype).expand(like.shape[0], 2) for f in flows)
 
 
 def heading_surge_controller(
@@ -311,17 +392,20 @@ def fossen_step_to_refs(
     heading_ref: torch.Tensor,
     surge_ref_mps: torch.Tensor,
     p: Fossen3DOFParams,
+    flows: Flows | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Track fixed references for dt_s seconds; returns (eta, nu, t_s [N], travelled_m [N])."""
+    """Track fixed references for dt_s seconds; returns (eta, nu, t_s [N], travelled_m [N]).
+    ``flows``: per-boat current and wind (default: the fixed ones of ``p``)."""
     h = p.dt_s / p.n_substeps
     t = _time_like(t_s, eta)
     travelled = torch.zeros_like(t)
+    f = fixed_flows(p, eta) if flows is None else _flows_like(flows, eta)
     for _ in range(p.n_substeps):
         tau = heading_surge_controller(nu, eta[..., 2], heading_ref, surge_ref_mps, p)  # ZOH
-        k1e, k1n = _rhs(eta, nu, tau, t, p)
-        k2e, k2n = _rhs(eta + 0.5 * h * k1e, nu + 0.5 * h * k1n, tau, t + 0.5 * h, p)
-        k3e, k3n = _rhs(eta + 0.5 * h * k2e, nu + 0.5 * h * k2n, tau, t + 0.5 * h, p)
-        k4e, k4n = _rhs(eta + h * k3e, nu + h * k3n, tau, t + h, p)
+        k1e, k1n = _rhs(eta, nu, tau, t, p, f)
+        k2e, k2n = _rhs(eta + 0.5 * h * k1e, nu + 0.5 * h * k1n, tau, t + 0.5 * h, p, f)
+        k3e, k3n = _rhs(eta + 0.5 * h * k2e, nu + 0.5 * h * k2n, tau, t + 0.5 * h, p, f)
+        k4e, k4n = _rhs(eta + h * k3e, nu + h * k3n, tau, t + h, p, f)
         new_eta = eta + h / 6.0 * (k1e + 2.0 * k2e + 2.0 * k3e + k4e)
         nu = nu + h / 6.0 * (k1n + 2.0 * k2n + 2.0 * k3n + k4n)
         travelled = travelled + torch.linalg.vector_norm(new_eta[..., :2] - eta[..., :2], dim=-1)
@@ -341,12 +425,14 @@ def fossen_step(
     speed: torch.Tensor | None,
     p: Fossen3DOFParams,
     integrate: StepToRefs = fossen_step_to_refs,
+    flows: Flows | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
     """One env step from a (steer, speed) action in [-1, 1]; returns (eta, nu, t_s, travelled_m).
-    ``integrate``: this module's tensor loop, or ``fossen_compiled``'s machine-code one."""
+    ``integrate``: this module's tensor loop, or ``fossen_compiled``'s machine-code one;
+    ``flows``: per-boat current and wind (default: the fixed ones of ``p``)."""
     heading_ref = eta[..., 2] + steer.clamp(-1.0, 1.0) * math.radians(p.max_turn_deg)
     if speed is None:
         surge_ref = torch.full_like(heading_ref, p.u_max_mps)
     else:
         surge_ref = p.u_max_mps * speed_fraction(speed, p.min_speed_fraction)
-    return integrate(eta, nu, t_s, heading_ref, surge_ref, p)
+    return integrate(eta, nu, t_s, heading_ref, surge_ref, p, flows)

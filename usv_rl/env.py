@@ -25,6 +25,9 @@ from usv_rl.dynamics import (
     Fossen3DOFParams,
     Integrator,
     KinematicParams,
+    draws_flows,
+    fixed_flows,
+    flow_velocities,
     fossen_step,
     fossen_step_to_refs,
     wrap_angle,
@@ -98,6 +101,11 @@ class EnvConfig:
             raise UsvConfigError("env.observation: [] needs at least one component")
 
 
+def cfg_draws_flows(env_cfg: EnvConfig) -> bool:
+    """Whether the env draws each episode's current and wind (3-DOF model, ranges set)."""
+    return env_cfg.dynamics == Dynamics.fossen3dof and draws_flows(env_cfg.fossen)
+
+
 class USVEnv(EnvBase):
     """N boats stepping at once; one map per boat drawn from a pool of maps.
 
@@ -164,6 +172,13 @@ class USVEnv(EnvBase):
         self._heading = self._pool_heading[self.map_index].clone()
         self._nu = torch.zeros(n, 3, **f32)
         self._time_s = torch.zeros(n, **f32)
+        # Each boat's current and wind [N, 2] (world frame, m/s): fixed, or drawn at each reset.
+        calm = self.env_cfg.dynamics == Dynamics.kinematic
+        zeros = torch.zeros(n, 2, **f32)
+        self._current_mps, self._wind_mps = (
+            (zeros, zeros.clone()) if calm else fixed_flows(self.fossen_params, zeros)
+        )
+        self._current_mps, self._wind_mps = self._current_mps.clone(), self._wind_mps.clone()
         self._path_length_m = torch.zeros(n, **f32)
         self._turns = torch.zeros(n, dtype=torch.int64, device=self.device)
         self._collisions = torch.zeros(n, dtype=torch.int64, device=self.device)
@@ -200,6 +215,9 @@ class USVEnv(EnvBase):
             goal=Unbounded(shape=(n, 2), **f32),
             ranges=Bounded(low=0.0, high=self.env_cfg.max_range_cells, shape=(n, n_rays), **f32),
             nu=Unbounded(shape=(n, 3), **f32),
+            course=Unbounded(shape=(n,), **f32),
+            current_mps=Unbounded(shape=(n, 2), **f32),
+            wind_mps=Unbounded(shape=(n, 2), **f32),
             map_index=Unbounded(shape=(n,), **i64),
             path_length_m=Unbounded(shape=(n,), **f32),
             turns=Unbounded(shape=(n,), **i64),
@@ -254,6 +272,9 @@ class USVEnv(EnvBase):
             "goal": self._goal.clone(),
             "ranges": ranges,
             "nu": self._nu.clone(),
+            "course": self._course(),
+            "current_mps": self._current_mps.clone(),
+            "wind_mps": self._wind_mps.clone(),
             "map_index": self.map_index.clone(),
             "path_length_m": self._path_length_m.clone(),
             "turns": self._turns.clone(),
@@ -264,6 +285,19 @@ class USVEnv(EnvBase):
             "turn_direction": self._turn_direction.clone(),
             "reward_terms": terms,
         }
+
+    def _course(self) -> torch.Tensor:
+        """Course over ground [N] (radians): the direction of the ground velocity R(psi) (u, v)
+        + current of the 3-DOF model; the heading where the boat is (nearly) still, and always
+        in the kinematic model, which moves along its heading."""
+        if self.env_cfg.dynamics == Dynamics.kinematic:
+            return self._heading.clone()
+        cos, sin = self._heading.cos(), self._heading.sin()
+        u, v = self._nu[:, 0], self._nu[:, 1]
+        ground_x = cos * u - sin * v + self._current_mps[:, 0]
+        ground_y = sin * u + cos * v + self._current_mps[:, 1]
+        moving = torch.hypot(ground_x, ground_y) > 1e-6
+        return torch.where(moving, torch.atan2(ground_y, ground_x), self._heading)
 
     def _steer_speed(
         self, action: torch.Tensor
@@ -330,6 +364,10 @@ class USVEnv(EnvBase):
         self._heading = merge(wrap_angle(heading), self._heading)
         self._nu = merge(torch.zeros_like(self._nu), self._nu)
         self._time_s = merge(torch.zeros_like(self._time_s), self._time_s)
+        if cfg_draws_flows(self.env_cfg):
+            current, wind = flow_velocities(self.fossen_params, n, self.rng, self.device)
+            self._current_mps = merge(current.to(torch.float32), self._current_mps)
+            self._wind_mps = merge(wind.to(torch.float32), self._wind_mps)
         self._path_length_m = merge(torch.zeros_like(self._path_length_m), self._path_length_m)
         self._turns = merge(torch.zeros_like(self._turns), self._turns)
         self._collisions = merge(torch.zeros_like(self._collisions), self._collisions)
@@ -370,7 +408,7 @@ class USVEnv(EnvBase):
             eta = torch.cat([self._position * self.cell_size_m, self._heading[:, None]], dim=-1)
             new_eta, nu, self._time_s, travelled_m = fossen_step(
                 eta, self._nu, self._time_s, steer, speed, self.fossen_params,
-                self.fossen_integrate,
+                self.fossen_integrate, (self._current_mps, self._wind_mps),
             )  # fmt: skip
             x1, y1 = (new_eta[:, :2] / self.cell_size_m).T.contiguous()
             new_heading = wrap_angle(new_eta[:, 2])

@@ -18,7 +18,7 @@ import numba
 import numpy as np
 import torch
 
-from usv_rl.dynamics import Fossen3DOFParams, current_velocity, inverse_mass, wind_velocity
+from usv_rl.dynamics import Flows, Fossen3DOFParams, fixed_flows, inverse_mass
 
 # numba's own thread pool, not a second OpenMP runtime beside torch's: two OpenMP pools on the
 # same cores made every torch operation between two 3-DOF steps ~25x slower here.
@@ -65,14 +65,15 @@ def _wrap(x):
 
 
 @numba.njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
-def _rhs(psi, u, v, r, tau_u, tau_r, t, k):
+def _rhs(psi, u, v, r, tau_u, tau_r, t, k, cx, cy, wx, wy):
     """(x_dot, y_dot, psi_dot, u_dot, v_dot, r_dot): eqs. 9-10, disturbances scaled by their
-    switches (k[22] the wave gain, k[23] the wind: 0 when off), so that nothing branches."""
+    switches (k[18] the wave gain, k[19] the wind: 0 when off), so that nothing branches; the
+    boat's current (cx, cy) and wind (wx, wy), world frame, m/s."""
     # k: m11 m22 m23 m32 m33 d11 d22 d23 d32 d33 (0-9); M^-1 a00 a11 a12 a21 a22 (10-14);
-    # current x y (15-16); wind x y (17-18); wind drag x y n (19-21); wave gain; wind on
+    # wind drag x y n (15-17); wave gain; wind on
     sin, cos = _sincos(psi)
-    x_dot = cos * u - sin * v + k[15]
-    y_dot = sin * u + cos * v + k[16]
+    x_dot = cos * u - sin * v + cx
+    y_dot = sin * u + cos * v + cy
     c13 = -(k[1] * v + k[2] * r)
     c23 = k[0] * u
     f_u = tau_u - (c13 * r + k[5] * u)
@@ -82,28 +83,33 @@ def _rhs(psi, u, v, r, tau_u, tau_r, t, k):
     wave_u, _ = _sincos(w + 0.3 * math.pi)
     _, wave_v = _sincos(w + 0.1 * math.pi)
     wave_r, _ = _sincos(w + 0.2 * math.pi)
-    f_u += k[22] * wave_u
-    f_v += k[22] * wave_v
-    f_r += k[22] * wave_r
-    rel_x, rel_y = k[17] - x_dot, k[18] - y_dot  # apparent wind, world frame
-    rel_speed = k[23] * math.sqrt(rel_x * rel_x + rel_y * rel_y)
+    f_u += k[18] * wave_u
+    f_v += k[18] * wave_v
+    f_r += k[18] * wave_r
+    rel_x, rel_y = wx - x_dot, wy - y_dot  # apparent wind, world frame
+    rel_speed = k[19] * math.sqrt(rel_x * rel_x + rel_y * rel_y)
     rel_bx = cos * rel_x + sin * rel_y
     rel_by = cos * rel_y - sin * rel_x
-    f_u += k[19] * rel_speed * rel_bx
-    f_v += k[20] * rel_speed * rel_by
-    f_r += k[21] * rel_speed * rel_by
+    f_u += k[15] * rel_speed * rel_bx
+    f_v += k[16] * rel_speed * rel_by
+    f_r += k[17] * rel_speed * rel_by
     return x_dot, y_dot, r, k[10] * f_u, k[11] * f_v + k[12] * f_r, k[13] * f_v + k[14] * f_r
 
 
 @numba.njit(cache=True, fastmath=FASTMATH, error_model="numpy")
-def _substeps(x, y, psi, u, v, r, t, heading_ref, surge_ref, k, control, n_substeps, h, travelled):
+def _substeps(
+    x, y, psi, u, v, r, t, heading_ref, surge_ref, k, control, n_substeps, h, travelled,
+    current_x, current_y, wind_x, wind_y,
+):  # fmt: skip
     """Advance the boats' state rows (x, y, psi, u, v, r, t [N] each) in place by n_substeps
-    RK4 sub-steps of h seconds, adding the chord lengths to ``travelled``. control: kp_surge
+    RK4 sub-steps of h seconds, adding the chord lengths to ``travelled``; each boat's current
+    and wind (world frame, m/s) are rows [N] too. control: kp_surge
     kp_heading kd_heading tau_u_max tau_r_max yaw_compensation (0/1). The loop over boats is
     innermost, over separate 1-D rows and without a branch, so that it vectorises."""
     for _ in range(n_substeps):
         for i in range(x.shape[0]):
             ui, vi, ri, psii, ti = u[i], v[i], r[i], psi[i], t[i]
+            cx, cy, wx, wy = current_x[i], current_y[i], wind_x[i], wind_y[i]
             # the controller, held over the sub-step (zero-order hold)
             tau_u = k[5] * surge_ref[i] + k[0] * control[0] * (surge_ref[i] - ui)
             r_dot_wanted = control[1] * _wrap(heading_ref[i] - psii) - control[2] * ri
@@ -114,18 +120,19 @@ def _substeps(x, y, psi, u, v, r, t, heading_ref, surge_ref, k, control, n_subst
             tau_u = min(max(tau_u, -control[3]), control[3])
             tau_r = min(max(tau_r, -control[4]), control[4])
             # RK4
-            a0, a1, a2, a3, a4, a5 = _rhs(psii, ui, vi, ri, tau_u, tau_r, ti, k)
+            a0, a1, a2, a3, a4, a5 = _rhs(psii, ui, vi, ri, tau_u, tau_r, ti, k, cx, cy, wx, wy)
             b0, b1, b2, b3, b4, b5 = _rhs(
                 psii + 0.5 * h * a2, ui + 0.5 * h * a3, vi + 0.5 * h * a4, ri + 0.5 * h * a5,
-                tau_u, tau_r, ti + 0.5 * h, k,
+                tau_u, tau_r, ti + 0.5 * h, k, cx, cy, wx, wy,
             )  # fmt: skip
             c0, c1, c2, c3, c4, c5 = _rhs(
                 psii + 0.5 * h * b2, ui + 0.5 * h * b3, vi + 0.5 * h * b4, ri + 0.5 * h * b5,
-                tau_u, tau_r, ti + 0.5 * h, k,
+                tau_u, tau_r, ti + 0.5 * h, k, cx, cy, wx, wy,
             )  # fmt: skip
             d0, d1, d2, d3, d4, d5 = _rhs(
-                psii + h * c2, ui + h * c3, vi + h * c4, ri + h * c5, tau_u, tau_r, ti + h, k
-            )
+                psii + h * c2, ui + h * c3, vi + h * c4, ri + h * c5, tau_u, tau_r, ti + h, k,
+                cx, cy, wx, wy,
+            )  # fmt: skip
             dx = h / 6.0 * (a0 + 2.0 * b0 + 2.0 * c0 + d0)
             dy = h / 6.0 * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
             x[i] += dx
@@ -140,27 +147,28 @@ def _substeps(x, y, psi, u, v, r, t, heading_ref, surge_ref, k, control, n_subst
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
 def _substeps_parallel(
-    x, y, psi, u, v, r, t, heading_ref, surge_ref, k, control, n_substeps, h, travelled
-):
+    x, y, psi, u, v, r, t, heading_ref, surge_ref, k, control, n_substeps, h, travelled,
+    current_x, current_y, wind_x, wind_y,
+):  # fmt: skip
     """:func:`_substeps` on blocks of ``BLOCK`` boats, the blocks in parallel."""
     n = x.shape[0]
     for block in numba.prange((n + BLOCK - 1) // BLOCK):
         s = slice(block * BLOCK, min(n, (block + 1) * BLOCK))
         _substeps(
             x[s], y[s], psi[s], u[s], v[s], r[s], t[s], heading_ref[s], surge_ref[s], k,
-            control, n_substeps, h, travelled[s],
+            control, n_substeps, h, travelled[s], current_x[s], current_y[s], wind_x[s],
+            wind_y[s],
         )  # fmt: skip
 
 
 def model_constants(p: Fossen3DOFParams) -> tuple[np.ndarray, np.ndarray]:
     """The kernel's two parameter vectors (model and disturbances; controller) for ``p``."""
     a = inverse_mass(p)
-    current, wind = current_velocity(p), wind_velocity(p)
     wave_gain = p.wave_gain if (p.disturbances and p.wave) else 0.0
     wind_on = 1.0 if (p.disturbances and p.wind) else 0.0
     model = np.array(
         [p.m11, p.m22, p.m23, p.m32, p.m33, p.d11, p.d22, p.d23, p.d32, p.d33,
-         a[0][0], a[1][1], a[1][2], a[2][1], a[2][2], *current, *wind,
+         a[0][0], a[1][1], a[1][2], a[2][1], a[2][2],
          p.wind_drag_x, p.wind_drag_y, p.wind_drag_n, wave_gain, wind_on],
         dtype=np.float64,
     )  # fmt: skip
@@ -179,6 +187,7 @@ def fossen_step_to_refs_compiled(
     heading_ref: torch.Tensor,
     surge_ref_mps: torch.Tensor,
     p: Fossen3DOFParams,
+    flows: Flows | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
     """``dynamics.fossen_step_to_refs`` in the compiled loop: (eta, nu, t_s [N], travelled_m
     [N]) in the dtype and device of ``eta`` (computed in float64 on the CPU)."""
@@ -190,6 +199,10 @@ def fossen_step_to_refs_compiled(
         ref.detach().to("cpu", torch.float64).contiguous() for ref in (heading_ref, surge_ref_mps)
     ]
     travelled = torch.zeros(n, dtype=torch.float64)
+    like = rows.T
+    current, wind = fixed_flows(p, like) if flows is None else flows
+    flow_rows = torch.cat((current, wind), dim=-1).to("cpu", torch.float64).expand(n, 4)
+    flow_rows = flow_rows.T.contiguous()
     model, control = model_constants(p)
     threads = min(torch.get_num_threads(), numba.config.NUMBA_NUM_THREADS)
     substeps = _substeps if n <= BLOCK or threads == 1 else _substeps_parallel
@@ -197,7 +210,7 @@ def fossen_step_to_refs_compiled(
     x, y, psi, u, v, r = rows.numpy()
     substeps(
         x, y, psi, u, v, r, t.numpy(), refs[0].numpy(), refs[1].numpy(), model, control,
-        p.n_substeps, p.dt_s / p.n_substeps, travelled.numpy(),
+        p.n_substeps, p.dt_s / p.n_substeps, travelled.numpy(), *flow_rows.numpy(),
     )  # fmt: skip
     out = rows.T.to(device, dtype)
     return (

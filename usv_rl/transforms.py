@@ -13,9 +13,12 @@ ranges           16    each beam's range / max_range, beam j at psi + 2 pi j / 1
 ===============  ====  ==============================================================
 
 Config-only variants may add ``distance_to_goal`` (1: distance / map diagonal),
-``heading`` (2: cos psi, sin psi), ``velocity`` (3: u, v over ``velocity_scale_mps``, r) and
-``turn_direction`` (1: the sign of the last step's heading change if it was a turning step,
-else 0; what the ``turn_start`` reward term depends on).
+``heading`` (2: cos psi, sin psi), ``velocity`` (3: u, v over ``velocity_scale_mps``, r: the
+3-DOF model's velocities relative to the water; zero in the kinematic model), ``course_error``
+(1: (beta - chi) / pi wrapped, chi the course over ground: how far the drift sets the boat off
+the bearing to the goal; the heading's error in the kinematic model) and ``turn_direction``
+(1: the sign of the last step's heading change if it was a turning step, else 0; what the
+``turn_start`` reward term depends on).
 """
 
 from __future__ import annotations
@@ -30,7 +33,7 @@ from torchrl.data import Composite, Unbounded
 from torchrl.envs.transforms import Transform
 from torchrl.envs.transforms.utils import _set_missing_tolerance
 
-RAW_KEYS = ("position", "heading", "goal", "ranges", "nu", "turn_direction")
+RAW_KEYS = ("position", "heading", "goal", "ranges", "nu", "course", "turn_direction")
 
 
 class ObservationComponent(StrEnum):
@@ -42,6 +45,7 @@ class ObservationComponent(StrEnum):
     distance_to_goal = "distance_to_goal"
     heading = "heading"
     velocity = "velocity"
+    course_error = "course_error"
     turn_direction = "turn_direction"
 
 
@@ -79,7 +83,10 @@ class USVObservation(Transform):
     def _features(self, td: TensorDictBase) -> torch.Tensor:
         nu = td["nu"] if "velocity" in self.components else None
         turn = td["turn_direction"] if "turn_direction" in self.components else None
-        return self._compute(td["position"], td["heading"], td["goal"], td["ranges"], nu, turn)
+        course = td["course"] if "course_error" in self.components else None
+        return self._compute(
+            td["position"], td["heading"], td["goal"], td["ranges"], nu, turn, course
+        )
 
     def _vector(
         self,
@@ -89,6 +96,7 @@ class USVObservation(Transform):
         ranges: torch.Tensor,
         nu: torch.Tensor | None,
         turn_direction: torch.Tensor | None = None,
+        course: torch.Tensor | None = None,
     ) -> torch.Tensor:
         """The observation [..., D] from the raw keys, as a pure function of tensors."""
         to_goal = goal - position
@@ -109,6 +117,10 @@ class USVObservation(Transform):
             elif name == "velocity":
                 scale = nu.new_tensor([self.velocity_scale_mps, self.velocity_scale_mps, 1.0])
                 parts.append(nu / scale)
+            elif name == "course_error":
+                error = torch.atan2(to_goal[..., 1], to_goal[..., 0]) - course
+                error = torch.remainder(error + math.pi, 2 * math.pi) - math.pi
+                parts.append((error / math.pi)[..., None])
             elif name == "turn_direction":
                 parts.append(turn_direction[..., None])
         return torch.cat(parts, dim=-1).to(torch.float32)
