@@ -139,3 +139,23 @@ def test_the_velocity_observation_variant_is_23_d_and_computed_by_hand():
 def test_bad_flow_range_from_the_command_line_is_one_line():
     with pytest.raises(UsvConfigError, match=r"^env.fossen.current_speed_mps_range: \[0.5, 0.1\]"):
         compose(["+experiment=disturbed_drawn", "env.fossen.current_speed_mps_range=[0.5,0.1]"])
+
+
+def test_figures_draw_the_fixed_current_and_wind_as_arrows():
+    from matplotlib.quiver import Quiver
+
+    from usv_rl.plots import flows_of, plot_paths
+
+    flows = flows_of(compose(["+experiment=dynamic_disturbed"]).env)
+    assert flows == {"current": pytest.approx((-0.5, 0.0)), "wind": pytest.approx((0.0, -8.0))}
+    assert flows_of(compose(["env=fossen3dof"]).env) == {}
+    assert flows_of(compose([]).env) == {}
+    assert flows_of(compose(["+experiment=disturbed_drawn"]).env) == {}  # differs per episode
+    fig = plot_paths(OPEN, {"ddpg": [[100.0, 100.0], [150.0, 120.0]]}, flows=flows)
+    arrows = {q.get_label(): q for q in fig.axes[0].collections if isinstance(q, Quiver)}
+    assert set(arrows) == {"current 0.5 m/s", "wind 8 m/s"}
+    current, wind = arrows["current 0.5 m/s"], arrows["wind 8 m/s"]
+    assert (current.U < 0).all() and (abs(current.V) < 1e-9).all()  # toward the west
+    assert (abs(wind.U) < 1e-9).all() and (wind.V < 0).all()  # toward the south
+    labels = fig.axes[0].get_legend_handles_labels()[1]
+    assert "current 0.5 m/s" in labels and "wind 8 m/s" in labels

@@ -28,7 +28,7 @@ from usv_rl.errors import UsvConfigError
 from usv_rl.map_config import map_pool
 from usv_rl.maps import Map
 from usv_rl.planners.visibility import shortest_path_length_m
-from usv_rl.plots import plot_paths, save_png
+from usv_rl.plots import flows_of, plot_paths, save_png
 
 COUNTER_KEYS = ("path_length_m", "turns", "collisions", "success", "reached", "invalid_actions")
 HELD_OUT = "held_out"  # the evaluation set of random maps no learner trained on
@@ -201,6 +201,7 @@ def evaluate_policy_sets(
                 maps[0],
                 {algorithm: per_boat["trajectories"][0]},
                 title=f"{algorithm} on {maps[0].name or set_name}",
+                flows=flows_of(set_cfg.env),
             )
             save_png(fig, Path(run_dir) / picture)
     return records

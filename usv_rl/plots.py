@@ -8,12 +8,16 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+import torch
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
+from usv_rl.dynamics import Fossen3DOFParams, draws_flows, fixed_flows
+from usv_rl.fields import as_schema
 from usv_rl.maps import Map
 
 PATH_COLORS = {
@@ -27,6 +31,38 @@ PATH_COLORS = {
 }
 
 
+FLOW_COLORS = {"current": "steelblue", "wind": "silver"}
+
+
+def flows_of(env_cfg: Any) -> dict[str, tuple[float, float]]:
+    """The env's fixed current and wind (world frame, m/s) by name, for :func:`plot_paths`:
+    none for the kinematic or calm model, or where they are drawn per episode."""
+    if env_cfg is None or env_cfg["dynamics"] != "fossen3dof":
+        return {}
+    p = as_schema(env_cfg["fossen"], Fossen3DOFParams, "env.fossen")
+    if not p.disturbances or draws_flows(p):
+        return {}
+    current, wind = (f[0].tolist() for f in fixed_flows(p, torch.zeros(1, 2)))
+    flows = {"current": tuple(current), "wind": tuple(wind)}
+    return {name: v for name, v in flows.items() if np.hypot(*v) > 0}
+
+
+def _draw_flows(ax, flows: Mapping[str, tuple[float, float]], width: float, height: float):
+    """Each uniform flow as a grid of arrows under the paths, its speed in the legend."""
+    for k, (name, (vx, vy)) in enumerate(flows.items()):
+        speed = float(np.hypot(vx, vy))
+        offset = (k + 0.5) / (len(flows) + 0.5) / 6.0  # the grids side by side, not on top
+        xs, ys = np.meshgrid(
+            (np.arange(6) / 6.0 + offset) * width, (np.arange(6) / 6.0 + offset) * height
+        )
+        length = 0.06 * min(width, height)  # every arrow one length: the legend gives speeds
+        ax.quiver(
+            xs, ys, np.full_like(xs, vx / speed * length), np.full_like(ys, vy / speed * length),
+            angles="xy", scale_units="xy", scale=1.0, color=FLOW_COLORS.get(name, "gray"),
+            width=0.004, zorder=0, label=f"{name} {speed:g} m/s",
+        )  # fmt: skip
+
+
 def plot_paths(
     m: Map,
     paths: Mapping[str, np.ndarray],
@@ -34,8 +70,10 @@ def plot_paths(
     colors: Mapping[str, str] | None = None,
     title: str | None = None,
     ax=None,
+    flows: Mapping[str, tuple[float, float]] | None = None,
 ) -> Figure:
-    """The map (obstacles black, start red triangle, goal green star) with labelled paths [T, 2]."""
+    """The map (obstacles black, start red triangle, goal green star) with labelled paths [T, 2];
+    ``flows`` (:func:`flows_of`): the current and wind drawn as arrows on the map."""
     colors = {**PATH_COLORS, **(colors or {})}
     if ax is None:
         fig = Figure(figsize=(6, 6))
@@ -43,6 +81,8 @@ def plot_paths(
     else:
         fig = ax.figure
     width, height = m.size
+    if flows:
+        _draw_flows(ax, flows, width, height)
     for x_min, y_min, x_max, y_max in m.obstacles:
         ax.add_patch(Rectangle((x_min, y_min), x_max - x_min, y_max - y_min, color="black"))
     for i, (label, path) in enumerate(paths.items()):

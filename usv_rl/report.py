@@ -31,7 +31,7 @@ from usv_rl.errors import UsvConfigError
 from usv_rl.evaluation import EVAL_KEYS, HELD_OUT
 from usv_rl.jsonfile import write_json
 from usv_rl.maps import map_from_dict
-from usv_rl.plots import plot_curves, plot_paths, save_png
+from usv_rl.plots import flows_of, plot_curves, plot_paths, save_png
 
 
 class Method(StrEnum):
@@ -376,7 +376,12 @@ def write_figures(runs: Sequence[dict[str, Any]], out_dir: str | Path, smooth: i
                 paths[method] = np.asarray(path)
         if the_map is not None:
             m = map_from_dict(the_map, where=f"{set_name} map")
-            fig = plot_paths(m, paths, title=f"Figure 4: paths on {m.name or set_name}")
+            fig = plot_paths(
+                m,
+                paths,
+                title=f"Figure 4: paths on {m.name or set_name}",
+                flows=flows_of((first.get("config") or {}).get("env")),
+            )
             written.append(save_png(fig, out_dir / file_name))
     histories = {
         method: [run["history"] for run in group]

@@ -14,6 +14,7 @@ from omegaconf import DictConfig
 from usv_rl.config import hydra_app
 from usv_rl.jsonfile import write_json
 from usv_rl.planners.sailing import plan_and_sail, planning_maps, save_picture
+from usv_rl.plots import flows_of
 
 OUT_DIR = Path("outputs/plan")
 
@@ -27,7 +28,8 @@ def cli(cfg: DictConfig) -> None:
     out = Path(cfg.out or OUT_DIR / f"{record['map']}_{planner}.json")
     picture = Path(cfg.picture or out.with_suffix(".png"))
     write_json(record, out)
-    save_picture(maps[0], planner, paths[0], per_boat["trajectories"][0], picture)
+    flows = flows_of(cfg.env)
+    save_picture(maps[0], planner, paths[0], per_boat["trajectories"][0], picture, flows)
     print(f"wrote {out} and {picture}")
     print(
         f"{planner} on {record['map']}: planning {record['planning_time_ms']:.1f} ms, "

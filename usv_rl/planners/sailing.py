@@ -159,13 +159,20 @@ def plan_and_sail(
 
 
 def save_picture(
-    m: Map, planner: str, path: np.ndarray, sailed: np.ndarray, out: str | Path
+    m: Map,
+    planner: str,
+    path: np.ndarray,
+    sailed: np.ndarray,
+    out: str | Path,
+    flows: dict[str, tuple[float, float]] | None = None,
 ) -> Path:
-    """Map with the planned path and the sailed trajectory, as a PNG."""
+    """Map with the planned path and the sailed trajectory (and the current and wind), as a
+    PNG."""
     fig = plot_paths(
         m,
-        {f"{planner} plan": path, "sailed (LOS)": sailed},
-        colors={f"{planner} plan": PLAN_COLOR, "sailed (LOS)": SAILED_COLOR},
+        {f"{planner} plan": path, "sailed": sailed},
+        colors={f"{planner} plan": PLAN_COLOR, "sailed": SAILED_COLOR},
         title=f"{planner} on {m.name or 'map'}",
+        flows=flows,
     )
     return save_png(fig, out)
