@@ -1,6 +1,7 @@
 """Peer comparison: Stable-Baselines3 DDPG on the gymnasium adapter of the same map.
 
     python benchmarks/bench_sb3.py [--seed 0] [--time-limit-s 900] [--eval-every 5000]
+    python benchmarks/bench_sb3.py --rate-only --time-limit-s 240 +experiment=dynamic_disturbed
 
 SB3's DDPG with the paper's hyper-parameters (Adam 1e-3, gamma 0.99, tau 0.005, 256-256 MLPs,
 batch 256, OU noise theta 0.15 sigma 0.2, 10,240 random warm-up steps) on one boat through
@@ -48,16 +49,20 @@ class SB3Policy(TensorDictModuleBase):
 class SolvedCheck(BaseCallback):
     """Greedy check every ``every`` steps; stops training at the first solved check."""
 
-    def __init__(self, cfg, every: int, time_limit_s: float) -> None:
+    def __init__(self, cfg, every: int | None, time_limit_s: float, warm_up_steps: int) -> None:
         super().__init__()
         self.cfg, self.every, self.time_limit_s = cfg, every, time_limit_s
+        self.warm_up_steps = warm_up_steps
         self.start = time.perf_counter()
+        self.learning_start: float | None = None  # when the first learning step began
         self.checks: list[dict] = []
         self.solved_at: dict | None = None
 
     def _on_step(self) -> bool:
         elapsed = time.perf_counter() - self.start
-        if self.num_timesteps % self.every == 0:
+        if self.learning_start is None and self.num_timesteps >= self.warm_up_steps:
+            self.learning_start = time.perf_counter()
+        if self.every and self.num_timesteps % self.every == 0:
             record = greedy_check(self.cfg, SB3Policy(self.model), "sb3_ddpg")
             record = {"steps": self.num_timesteps, "wall_s": round(elapsed, 1), **record}
             self.checks.append(record)
@@ -74,6 +79,7 @@ def main() -> None:
     parser.add_argument("--time-limit-s", type=float, default=900.0)
     parser.add_argument("--eval-every", type=int, default=5000)
     parser.add_argument("--out", default="outputs/benchmarks/sb3.json")
+    parser.add_argument("--rate-only", action="store_true", help="no checks: step rates only")
     parser.add_argument(
         "overrides", nargs="*", help="Hydra overrides, e.g. budget.solved_max_turns=1000"
     )
@@ -99,11 +105,24 @@ def main() -> None:
         seed=args.seed,
         device="cpu",
     )
-    check = SolvedCheck(cfg, args.eval_every, args.time_limit_s)
+    every = None if args.rate_only else args.eval_every
+    check = SolvedCheck(cfg, every, args.time_limit_s, cfg.algo.init_random_frames)
     start = time.perf_counter()
     model.learn(total_timesteps=10_000_000, callback=check)
-    wall_s = time.perf_counter() - start
+    end = time.perf_counter()
+    wall_s = end - start
+    warm_up = cfg.algo.init_random_frames
+    learning_s = None if check.learning_start is None else end - check.learning_start
     result = {
+        "overrides": list(args.overrides),
+        "warm_up_steps_per_s": (
+            None
+            if check.learning_start is None
+            else round(warm_up / (check.learning_start - start), 1)
+        ),
+        "learning_steps_per_s": (
+            None if not learning_s else round((model.num_timesteps - warm_up) / learning_s, 1)
+        ),
         "seed": args.seed,
         "solved": check.solved_at is not None,
         "solved_at_steps": check.solved_at["steps"] if check.solved_at else None,

@@ -120,6 +120,7 @@ def test_follower_config_follows_env_and_validates():
         "acceptance_cells": 2.0,
         "guidance": "ilos",
         "integral_gain": 0.25,
+        "hold_above_steer": 0.5,
     }
     with pytest.raises(UsvConfigError, match=r"^planner.follower.lookahead_cells: 0.0 must be"):
         FollowerConfig(lookahead_cells=0.0)

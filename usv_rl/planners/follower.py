@@ -22,8 +22,9 @@ y_k (cells, left of the segment positive), look-ahead Delta and gain kappa::
     aim = look-ahead point - kappa (I_k.n) n
 
 The integral is held while the boat turns (the look-ahead point past the segment's end, or the
-last steer command above half the authority): a corner's cross-track error and its overshoot are
-the turn, not drift, and integrating them made the boat swing wide into the next obstacle.
+last steer command above ``hold_above_steer`` of the authority): a corner's cross-track error
+and its overshoot are the turn, not drift, and integrating them made the boat swing wide into
+the next obstacle.
 """
 
 from __future__ import annotations
@@ -62,6 +63,8 @@ class FollowerConfig:
     acceptance_cells: float = ranged(2.0, ge=0)
     guidance: Guidance = Guidance.ilos
     integral_gain: float = ranged(0.25, ge=0, lt=2)  # kappa, per env step (ilos only)
+    # The integral is held after a steer command above this fraction of the authority (a turn).
+    hold_above_steer: float = ranged(0.5, ge=0, le=1)
 
     def __post_init__(self) -> None:
         check_fields(self, "planner.follower")
@@ -199,10 +202,10 @@ class LOSFollower(TensorDictModuleBase):
         shift = cross_track + kappa * (self.integral * normal).sum(-1)
         weight = lookahead**2 / (lookahead**2 + shift**2)
         # Held while turning (look-ahead point past this segment's end, or the last steer above
-        # half the authority): a corner's cross-track error and its overshoot are the turn, not
+        # hold_above_steer): a corner's cross-track error and its overshoot are the turn, not
         # drift.
         straight = (target - a).norm(dim=-1) < delta.norm(dim=-1)
-        straight &= self.last_steer.abs() <= 0.5
+        straight &= self.last_steer.abs() <= self.config.hold_above_steer
         self.integral += (weight * cross_track * straight)[:, None] * normal
         return target - kappa * (self.integral * normal).sum(-1, keepdim=True) * normal
 
