@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import replace
 
 import numpy as np
@@ -464,13 +465,14 @@ def test_flow_draws_are_seeded_and_switched_off_with_the_disturbances():
     "field, value, message",
     [
         ("current_speed_mps_range", [1.0, 0.5], "low <= high"),
-        ("wind_speed_mps_range", [-1.0, 2.0], "low >= 0"),
+        ("wind_speed_mps_range[0]", [-1.0, 2.0], "must be >= 0"),
+        ("current_toward_deg_range", 90.0, "must be"),
         ("wind_from_deg_range", [0.0], r"\[low, high\]"),
     ],
 )
 def test_bad_flow_ranges_name_the_field(field, value, message):
-    with pytest.raises(UsvConfigError, match=rf"^env.fossen.{field}: .*{message}"):
-        Fossen3DOFParams(**{field: value})
+    with pytest.raises(UsvConfigError, match=rf"^env.fossen.{re.escape(field)}: .*{message}"):
+        Fossen3DOFParams(**{field.split("[")[0]: value})
 
 
 def test_the_compiled_loop_is_the_tensor_loop_over_an_episode_of_many_boats():

@@ -151,10 +151,10 @@ class Fossen3DOFParams:
     wind_from_deg: float = ranged(90.0)  # from the north, so it blows toward -y
     # Drawn per episode: a [low, high] range replaces the fixed value above; every reset draws
     # each boat's value uniformly from it (the env's seeded generator). None: the fixed value.
-    current_speed_mps_range: list[float] | None = None
-    current_toward_deg_range: list[float] | None = None
-    wind_speed_mps_range: list[float] | None = None
-    wind_from_deg_range: list[float] | None = None
+    current_speed_mps_range: list[float] | None = ranged(None, ge=0)
+    current_toward_deg_range: list[float] | None = ranged(None)
+    wind_speed_mps_range: list[float] | None = ranged(None, ge=0)
+    wind_from_deg_range: list[float] | None = ranged(None)
     # Wind drag, N per (m/s)^2 (N m per (m/s)^2 for yaw), ~0.5 rho_air C_d A for a ~1 m model
     # boat: 8 m/s abeam gives ~1 N sideways (0.25 m/s sway drift with d22 = 4), the same order as
     # the wave forces; c_n = c_y * 0.13 m (centre of pressure slightly forward of the centre).
@@ -169,14 +169,10 @@ class Fossen3DOFParams:
             bounds = getattr(self, name)
             if bounds is None:
                 continue
-            bounds = list(bounds)
-            if len(bounds) != 2 or not all(math.isfinite(b) for b in bounds):
-                raise UsvConfigError(f"{where}.{name}: {bounds} must be [low, high]")
-            if bounds[0] > bounds[1] or (name.endswith("_mps_range") and bounds[0] < 0):
-                raise UsvConfigError(
-                    f"{where}.{name}: {bounds} must have low <= high"
-                    + (" and low >= 0" if name.endswith("_mps_range") else "")
-                )
+            if not isinstance(bounds, list | tuple) or len(bounds) != 2:
+                raise UsvConfigError(f"{where}.{name}: {bounds!r} must be [low, high]")
+            if bounds[0] > bounds[1]:
+                raise UsvConfigError(f"{where}.{name}: {list(bounds)} must have low <= high")
         det = self.m22 * self.m33 - self.m23 * self.m32
         if not det > 0.0:
             raise UsvConfigError(f"{where}.m22*m33-m23*m32: {det!r} must be > 0 (singular M)")
