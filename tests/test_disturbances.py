@@ -105,11 +105,17 @@ def test_course_over_ground_is_the_ground_velocitys_direction():
     # At rest in the water the boat goes where the current takes it.
     current = td["current_mps"]
     torch.testing.assert_close(td["course"], torch.atan2(current[:, 1], current[:, 0]))
-    td = env.step(td.set("action", torch.zeros(3, 2)))["next"]
-    psi, (u, v) = td["heading"], td["nu"][:, :2].T
-    ground_x = psi.cos() * u - psi.sin() * v + td["current_mps"][:, 0]
-    ground_y = psi.sin() * u + psi.cos() * v + td["current_mps"][:, 1]
-    torch.testing.assert_close(td["course"], torch.atan2(ground_y, ground_x))
+    # Sailing straight on in a steady current (no wind, no waves): from the second step on the
+    # boat moves at a steady ground velocity, so its course is where the step took it.
+    env = drawn_env(n=3, extra=["env.fossen.wind=false", "env.fossen.wave=false"])
+    td = env.reset()
+    for _ in range(3):
+        before = td["position"].clone()
+        td = env.step(td.set("action", torch.zeros(3, 2)))["next"]
+    moved = td["position"] - before
+    torch.testing.assert_close(
+        td["course"], torch.atan2(moved[:, 1], moved[:, 0]), atol=1e-4, rtol=0
+    )
     # With no current and no speed: the heading.
     calm = make_env(compose(["env=fossen3dof"]), maps=[OPEN])
     td = calm.reset()
@@ -126,7 +132,7 @@ def test_the_velocity_observation_variant_is_23_d_and_computed_by_hand():
     td = env.step(td.set("action", torch.tensor([[0.3, 1.0], [-0.7, 1.0]])))["next"]
     obs = td["observation"]
     assert obs.shape == (2, 23)
-    u_max = 2.5
+    u_max = env.env_cfg.fossen.u_max_mps  # the velocity scale (env.make_env)
     # position 2, yaw_to_goal 1, ranges 16, then u / u_max, v / u_max, r, course error
     torch.testing.assert_close(obs[:, 19:21], td["nu"][:, :2] / u_max)
     torch.testing.assert_close(obs[:, 21], td["nu"][:, 2])  # r, rad/s

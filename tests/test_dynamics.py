@@ -522,20 +522,26 @@ def test_the_parallel_compiled_path_is_the_serial_one():
     """Over 512 boats with two threads the blocks of boats run in parallel: the same result."""
     from usv_rl.fossen_compiled import BLOCK
 
-    p = coupled_params()
+    p = coupled_params(**DRAWN)
     gen = torch.Generator().manual_seed(5)
     n = 2 * BLOCK + 77
     eta = torch.randn(n, 3, generator=gen, dtype=F64) * 50
     nu = torch.rand(n, 3, generator=gen, dtype=F64)
     steer = torch.rand(n, generator=gen, dtype=F64) * 2 - 1
+    flows = flow_velocities(p, n, gen)  # each boat its own current and wind
+    compiled = INTEGRATORS["compiled"]
     threads = torch.get_num_threads()
     try:
         torch.set_num_threads(2)
-        parallel = fossen_step(eta, nu, 0.0, steer, None, p, INTEGRATORS["compiled"])
+        parallel = fossen_step(eta, nu, 0.0, steer, None, p, compiled, flows)
         torch.set_num_threads(1)
-        serial = fossen_step(eta, nu, 0.0, steer, None, p, INTEGRATORS["compiled"])
+        serial = fossen_step(eta, nu, 0.0, steer, None, p, compiled, flows)
     finally:
         torch.set_num_threads(threads)
+    # Each boat reads its own flows in the blocks: the tensor loop agrees boat by boat.
+    tensor = fossen_step(eta, nu, 0.0, steer, None, p, INTEGRATORS["torch"], flows)
+    for a, b in zip(parallel, tensor, strict=True):
+        torch.testing.assert_close(a, b, rtol=0, atol=1e-9)
     # The same arithmetic; the two compilations may contract multiply-adds differently
     # (differences ~1e-14 m), so equal to far below any physical tolerance.
     for a, b in zip(parallel, serial, strict=True):

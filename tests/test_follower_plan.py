@@ -159,7 +159,7 @@ def test_ilos_removes_the_steady_offset_of_plain_los_under_a_cross_current(looka
         result = run_episodes(env, LOSFollower([leg], config, max_turn_deg(cfg.env)))
         assert bool(result["success"][0])
         track = result["trajectories"][0]
-        offsets[guidance] = track[-6:, 1] - 100.0  # the last 6 steps: 30 s of a steady leg
+        offsets[guidance] = track[-6:, 1] - 100.0  # the last 6 steps: 60 s of a steady leg
     np.testing.assert_allclose(offsets["los"], expected_offset, rtol=0.02)
     assert np.abs(offsets["ilos"]).max() < 0.05 * expected_offset
 

@@ -201,7 +201,8 @@ def fossen_step_to_refs_compiled(
     travelled = torch.zeros(n, dtype=torch.float64)
     like = rows.T
     current, wind = fixed_flows(p, like) if flows is None else flows
-    flow_rows = torch.cat((current, wind), dim=-1).to("cpu", torch.float64).expand(n, 4)
+    flow_rows = torch.cat((current, wind), dim=-1).detach().to("cpu", torch.float64)
+    flow_rows = flow_rows.expand(n, 4)
     flow_rows = flow_rows.T.contiguous()
     model, control = model_constants(p)
     threads = min(torch.get_num_threads(), numba.config.NUMBA_NUM_THREADS)

@@ -16,7 +16,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
-from usv_rl.dynamics import Fossen3DOFParams, draws_flows, fixed_flows
+from usv_rl.dynamics import RANGE_FIELDS, Fossen3DOFParams, fixed_flows
 from usv_rl.fields import as_schema
 from usv_rl.maps import Map
 
@@ -36,15 +36,20 @@ FLOW_COLORS = {"current": "steelblue", "wind": "silver"}
 
 def flows_of(env_cfg: Any) -> dict[str, tuple[float, float]]:
     """The env's fixed current and wind (world frame, m/s) by name, for :func:`plot_paths`:
-    none for the kinematic or calm model, or where they are drawn per episode."""
+    none for the kinematic or calm model; a flow drawn per episode is left out."""
     if env_cfg is None or env_cfg["dynamics"] != "fossen3dof":
         return {}
     p = as_schema(env_cfg["fossen"], Fossen3DOFParams, "env.fossen")
-    if not p.disturbances or draws_flows(p):
+    if not p.disturbances:
         return {}
     current, wind = (f[0].tolist() for f in fixed_flows(p, torch.zeros(1, 2)))
     flows = {"current": tuple(current), "wind": tuple(wind)}
-    return {name: v for name, v in flows.items() if np.hypot(*v) > 0}
+    drawn = {
+        name
+        for name in flows
+        if any(getattr(p, field) is not None for field in RANGE_FIELDS if field.startswith(name))
+    }
+    return {n: v for n, v in flows.items() if n not in drawn and np.hypot(*v) > 0}
 
 
 def _draw_flows(ax, flows: Mapping[str, tuple[float, float]], width: float, height: float):

@@ -188,8 +188,9 @@ class LOSFollower(TensorDictModuleBase):
         p0, p1 = self.waypoints[rows, start], self.waypoints[rows, end]
         return p0 + (p1 - p0) * weight
 
-    def aim_point(self, position: torch.Tensor) -> torch.Tensor:
-        """The point [N, 2] to steer at: the look-ahead point, shifted by the ILOS integral."""
+    def _aim_and_integrate(self, position: torch.Tensor) -> torch.Tensor:
+        """The point [N, 2] to steer at: the look-ahead point, shifted by the ILOS integral,
+        which this advances by one env step (call once per step)."""
         target = self.lookahead_point(position)
         if self.config.guidance == Guidance.los:
             return target
@@ -216,13 +217,14 @@ class LOSFollower(TensorDictModuleBase):
         if "is_init" in tensordict.keys():  # noqa: SIM118
             self.reset(tensordict["is_init"])
         self._advance(position)
-        to_target = self.aim_point(position) - position
+        to_target = self._aim_and_integrate(position) - position
         bearing = torch.atan2(to_target[:, 1], to_target[:, 0])
         steer = (wrap_angle(bearing - heading) / self.max_turn_rad).clamp(-1.0, 1.0)
-        self.last_steer = steer
         if self.discrete_steer is None:
             action = torch.stack([steer, torch.ones_like(steer)], dim=-1)
+            self.last_steer = steer
         else:
             action = (steer[:, None] - self.discrete_steer[None, :]).abs().argmin(dim=-1)
+            self.last_steer = self.discrete_steer[action]  # the command the boat executes
         tensordict.set("action", action.to(tensordict.device or action.device))
         return tensordict

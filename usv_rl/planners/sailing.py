@@ -55,9 +55,10 @@ class PlannerConfig:
     name: PlannerName = PlannerName.astar
     clearance_cells: float | None = ranged(None, ge=0)  # None: the map's clearance_cells
     # Extra clearance planned for where the map allows it (a map that is unreachable with it,
-    # or whose start or goal lies within it, is planned at clearance_cells alone): room for the
-    # follower's corner cutting and drift.
-    margin_cells: float = ranged(0.0, ge=0)
+    # or whose start or goal lies within it, is planned with 1 cell less at a time, down to
+    # clearance_cells): room for the follower's corner cutting and drift (3: chosen with the
+    # follower's look-ahead, see FollowerConfig).
+    margin_cells: float = ranged(3.0, ge=0)
     follower: FollowerConfig = field(default_factory=FollowerConfig)
 
     def __post_init__(self) -> None:
@@ -106,7 +107,8 @@ def plan_and_sail(
     record's ``path_ratio`` is over the bound at the map's clearance, as every method's is;
     ``shortest_path_length_m`` is at the planner's clearance (the same unless
     ``planner.clearance_cells`` is set).
-    Planning times are wall-clock per map, after one untimed warm-up run on the first map.
+    Planning times are wall-clock per map, after one untimed warm-up run on the first map, and
+    include the attempts at larger clearances that ``planner.margin_cells`` makes.
     """
     planner = cfg.planner
     plan = PLANNERS[PlannerName(planner.name)]
