@@ -210,22 +210,6 @@ def inverse_mass(p: Fossen3DOFParams) -> tuple[tuple[float, float, float], ...]:
     return _inverse_mass_entries(p.m11, p.m22, p.m23, p.m32, p.m33)
 
 
-def current_velocity(p: Fossen3DOFParams) -> tuple[float, float]:
-    """World-frame current (east, north) in m/s; zero when switched off."""
-    if not (p.disturbances and p.current):
-        return 0.0, 0.0
-    toward = math.radians(p.current_toward_deg)
-    return p.current_speed_mps * math.cos(toward), p.current_speed_mps * math.sin(toward)
-
-
-def wind_velocity(p: Fossen3DOFParams) -> tuple[float, float]:
-    """World-frame wind velocity (east, north) in m/s; it blows away from ``wind_from_deg``."""
-    if not (p.disturbances and p.wind):
-        return 0.0, 0.0
-    toward = math.radians(p.wind_from_deg + 180.0)
-    return p.wind_speed_mps * math.cos(toward), p.wind_speed_mps * math.sin(toward)
-
-
 def draws_flows(p: Fossen3DOFParams) -> bool:
     """Whether the current or the wind is drawn per episode."""
     return p.disturbances and any(getattr(p, name) is not None for name in RANGE_FIELDS)
@@ -236,12 +220,16 @@ def flow_velocities(
     n: int,
     generator: torch.Generator | None = None,
     device: str | torch.device = "cpu",
+    *,
+    drawn: bool = True,
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """World-frame current and wind velocities [n, 2] (m/s) for n boats: the fixed values, or
-    uniform draws from the ``*_range`` fields; zero where switched off."""
+    """World-frame current and wind velocities [n, 2] (m/s, float64) for n boats: the fixed
+    values, or (``drawn``) uniform draws from the ``*_range`` fields that are set; zero where
+    switched off. The current flows toward ``current_toward_deg``, the wind blows away from
+    ``wind_from_deg`` (degrees counter-clockwise from east)."""
 
     def value(name: str) -> torch.Tensor:
-        bounds = getattr(p, f"{name}_range")
+        bounds = getattr(p, f"{name}_range") if drawn else None
         if bounds is None:
             return torch.full((n,), float(getattr(p, name)), dtype=torch.float64, device=device)
         low, high = (float(b) for b in bounds)
@@ -263,10 +251,10 @@ Flows = tuple[torch.Tensor, torch.Tensor]  # per-boat current and wind [N, 2], m
 
 
 def fixed_flows(p: Fossen3DOFParams, like: torch.Tensor) -> Flows:
-    """The fixed current and wind of ``p`` as [N, 2] rows in the dtype/device of ``like``."""
-    rows = torch.tensor([current_velocity(p), wind_velocity(p)], dtype=like.dtype).to(like.device)
-    n = like.shape[0]
-    return rows[0].expand(n, 2), rows[1].expand(n, 2)
+    """The fixed current and wind of ``p`` (the ranges ignored) as [N, 2] rows in the dtype and
+    device of ``like`` [N, ...]."""
+    flows = flow_velocities(p, like.shape[0], device=like.device, drawn=False)
+    return tuple(f.to(like.dtype) for f in flows)
 
 
 def wave_force(t_s: torch.Tensor, p: Fossen3DOFParams) -> torch.Tensor:

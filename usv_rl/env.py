@@ -173,12 +173,11 @@ class USVEnv(EnvBase):
         self._nu = torch.zeros(n, 3, **f32)
         self._time_s = torch.zeros(n, **f32)
         # Each boat's current and wind [N, 2] (world frame, m/s): fixed, or drawn at each reset.
-        calm = self.env_cfg.dynamics == Dynamics.kinematic
         zeros = torch.zeros(n, 2, **f32)
-        self._current_mps, self._wind_mps = (
-            (zeros, zeros.clone()) if calm else fixed_flows(self.fossen_params, zeros)
-        )
-        self._current_mps, self._wind_mps = self._current_mps.clone(), self._wind_mps.clone()
+        if self.env_cfg.dynamics == Dynamics.kinematic:
+            self._current_mps, self._wind_mps = zeros, zeros.clone()
+        else:
+            self._current_mps, self._wind_mps = fixed_flows(self.fossen_params, zeros)
         self._path_length_m = torch.zeros(n, **f32)
         self._turns = torch.zeros(n, dtype=torch.int64, device=self.device)
         self._collisions = torch.zeros(n, dtype=torch.int64, device=self.device)

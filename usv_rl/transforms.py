@@ -55,6 +55,12 @@ def observation_size(components: Sequence[ObservationComponent], n_rays: int) ->
     return sum(sizes.get(ObservationComponent(name), 1) for name in components)
 
 
+def _off_bearing(to_goal: torch.Tensor, angle: torch.Tensor) -> torch.Tensor:
+    """(beta - angle) / pi [..., 1], wrapped to [-1, 1): beta the bearing along ``to_goal``."""
+    error = torch.atan2(to_goal[..., 1], to_goal[..., 0]) - angle
+    return ((torch.remainder(error + math.pi, 2 * math.pi) - math.pi) / math.pi)[..., None]
+
+
 class USVObservation(Transform):
     """Writes ``observation`` (float32 [N, D]) from the raw USV keys."""
 
@@ -105,9 +111,7 @@ class USVObservation(Transform):
             if name == "position":
                 parts.append(position / self.map_size)
             elif name == "yaw_to_goal":
-                alpha = torch.atan2(to_goal[..., 1], to_goal[..., 0]) - heading
-                alpha = torch.remainder(alpha + math.pi, 2 * math.pi) - math.pi
-                parts.append((alpha / math.pi)[..., None])
+                parts.append(_off_bearing(to_goal, heading))
             elif name == "ranges":
                 parts.append(ranges / self.max_range_cells)
             elif name == "distance_to_goal":
@@ -118,9 +122,7 @@ class USVObservation(Transform):
                 scale = nu.new_tensor([self.velocity_scale_mps, self.velocity_scale_mps, 1.0])
                 parts.append(nu / scale)
             elif name == "course_error":
-                error = torch.atan2(to_goal[..., 1], to_goal[..., 0]) - course
-                error = torch.remainder(error + math.pi, 2 * math.pi) - math.pi
-                parts.append((error / math.pi)[..., None])
+                parts.append(_off_bearing(to_goal, course))
             elif name == "turn_direction":
                 parts.append(turn_direction[..., None])
         return torch.cat(parts, dim=-1).to(torch.float32)
