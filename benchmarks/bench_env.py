@@ -3,6 +3,7 @@
     python benchmarks/bench_env.py [--threads 2] [--batches 1 64 1024 4096] [--compiled-step]
         [--models kinematic fossen3dof disturbed]   # default: kinematic, disturbed 3-DOF
         [--integrator compiled|torch]               # the 3-DOF rows' env.fossen.integrator
+        [--device cuda]                             # default batches there: 1024 to 65536
 
 16 rays, 20 rectangles per map (one random map per boat), random actions. Three figures per row:
 ``sim`` is the physics + sensing + reward (``USVEnv._step``) alone; ``env`` is the TorchRL
@@ -17,24 +18,35 @@ from __future__ import annotations
 import argparse
 import json
 import platform
+import sys
 import time
 from pathlib import Path
 
 import torch
 
 from usv_rl import compose, make_env
+from usv_rl.devices import resolve_device
+from usv_rl.errors import UsvConfigError
 from usv_rl.map_config import map_pool
 
 
-def steps_per_second(fn, n_boats: int, min_time_s: float = 1.0) -> float:
-    """Run ``fn`` until ``min_time_s`` passes (after a warm-up); boat-steps per second."""
+def steps_per_second(fn, n_boats: int, min_time_s: float, device: torch.device) -> float:
+    """Run ``fn`` until ``min_time_s`` passes (after a warm-up); boat-steps per second (on a
+    GPU, the clock stops when its queue has run)."""
+
+    def sync() -> None:
+        if device.type == "cuda":
+            torch.cuda.synchronize(device)
+
     for _ in range(3):
         fn()
+    sync()
     calls, start = 0, time.perf_counter()
-    while (elapsed := time.perf_counter() - start) < min_time_s:
+    while time.perf_counter() - start < min_time_s:
         fn()
         calls += 1
-    return calls * n_boats / elapsed
+    sync()
+    return calls * n_boats / (time.perf_counter() - start)
 
 
 # The motion models a row can measure: the paper's kinematic step, the calm 3-DOF model, and the
@@ -47,11 +59,18 @@ MODELS = {
 
 
 def bench(
-    model: str, batch: int, maps, compiled: bool, compiled_step: bool, integrator: str
+    model: str,
+    batch: int,
+    maps,
+    compiled: bool,
+    compiled_step: bool,
+    integrator: str,
+    device: str = "cpu",
 ) -> dict[str, float]:
     integrate = [] if model == "kinematic" else [f"env.fossen.integrator={integrator}"]
     cfg = compose(
         [
+            f"device={device}",
             *MODELS[model],
             *integrate,
             "map=random",
@@ -64,7 +83,7 @@ def bench(
     base = env.base_env
     td = env.reset()
     generator = torch.Generator().manual_seed(0)
-    actions = torch.rand(64, batch, 2, generator=generator) * 2 - 1
+    actions = (torch.rand(64, batch, 2, generator=generator) * 2 - 1).to(env.device)
     state = {"i": 0, "td": td}
 
     def sim_step():
@@ -85,16 +104,16 @@ def bench(
 
     min_time = 1.0 if model == "kinematic" else 0.5
     return {
-        "sim_steps_per_s": steps_per_second(sim_step, batch, min_time),
-        "env_steps_per_s": steps_per_second(stepper(base), batch, min_time),
-        "torchrl_steps_per_s": steps_per_second(stepper(env), batch, min_time),
+        "sim_steps_per_s": steps_per_second(sim_step, batch, min_time, env.device),
+        "env_steps_per_s": steps_per_second(stepper(base), batch, min_time, env.device),
+        "torchrl_steps_per_s": steps_per_second(stepper(env), batch, min_time, env.device),
     }
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--threads", type=int, default=2)
-    parser.add_argument("--batches", type=int, nargs="+", default=[1, 64, 1024, 4096])
+    parser.add_argument("--batches", type=int, nargs="+", help="default: 1 64 1024 4096 (cpu)")
     parser.add_argument(
         "--models", nargs="+", choices=list(MODELS), default=["kinematic", "disturbed"]
     )
@@ -103,9 +122,19 @@ def main() -> None:
     parser.add_argument(
         "--integrator", choices=["compiled", "torch"], default="compiled", help="3-DOF rows"
     )
-    parser.add_argument("--out", default="outputs/benchmarks/env.json")
+    parser.add_argument("--device", default="cpu", help="cpu, cuda, cuda:N or mps")
+    parser.add_argument("--out", help="default: outputs/benchmarks/env.json (env_<device>.json)")
     args = parser.parse_args()
+    try:
+        resolve_device(args.device, "--device")
+    except UsvConfigError as err:
+        print(f"error: {err}", file=sys.stderr)
+        raise SystemExit(2) from None
     torch.set_num_threads(args.threads)
+    on_cpu = args.device == "cpu"
+    batches = args.batches or ([1, 64, 1024, 4096] if on_cpu else [1024, 4096, 16384, 65536])
+    name = "env.json" if on_cpu else f"env_{args.device.replace(':', '')}.json"
+    out = Path(args.out or f"outputs/benchmarks/{name}")
 
     cfg = compose(["map=random", "map.random.n_obstacles=[20,20]"])
     maps = map_pool(cfg.map, 256, seed=0)
@@ -113,16 +142,27 @@ def main() -> None:
     header = ("model", "batch", "sim steps/s", "env steps/s", "torchrl steps/s")
     print("{:<11} {:>6} {:>14} {:>14} {:>16}".format(*header))
     for model in args.models:
-        for batch in args.batches:
-            result = bench(model, batch, maps, args.compiled, args.compiled_step, args.integrator)
+        for batch in batches:
+            result = bench(
+                model,
+                batch,
+                maps,
+                args.compiled,
+                args.compiled_step,
+                args.integrator,
+                args.device,
+            )
             rows.append({"model": model, "batch": batch, **result})
             print(
                 f"{model:<11} {batch:>6} {result['sim_steps_per_s']:>14,.0f} "
                 f"{result['env_steps_per_s']:>14,.0f} {result['torchrl_steps_per_s']:>16,.0f}"
             )
-    out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
+    device = torch.device(args.device)
+    card = torch.cuda.get_device_name(device) if device.type == "cuda" else None
     meta = {
+        "device": args.device,
+        "card": card,
         "compiled_sensor": args.compiled,
         "compiled_step": args.compiled_step,
         "integrator": args.integrator,

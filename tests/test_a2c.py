@@ -320,7 +320,7 @@ def test_learn_on_real_env_batch(composed, env_group):
 
 def test_random_warmup_batches_are_not_learned(composed):
     agent, batch, _ = agent_and_batch(composed, "discrete5")
-    agent._random_frames = 32
+    agent.random_frames = 32
     before = [p.detach().clone() for p in agent.loss.parameters()]
     assert set(agent.learn(batch, frames=32)) == {"lr"}  # frames 16..31: random policy
     assert all(torch.equal(b, a) for b, a in zip(before, agent.loss.parameters(), strict=True))

@@ -100,13 +100,13 @@ def test_learn_takes_epochs_times_minibatches_steps(monkeypatch):
     batch = next(iter(collector))
     collector.shutdown()
     calls = []
-    step = a2c.gradient_step
+    step = agent.step  # a2c.gradient_step (algo.compile and algo.amp are off)
 
     def counting(*args, **kwargs):
         calls.append(args[0].shape)
         return step(*args, **kwargs)
 
-    monkeypatch.setattr(a2c, "gradient_step", counting)
+    monkeypatch.setattr(agent, "step", counting)
     stats = agent.learn(batch, frames=16)
     assert calls == [torch.Size([8])] * 4
     assert {"loss_objective", "loss_critic", "clip_fraction", "kl_approx"} <= set(stats)

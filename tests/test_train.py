@@ -162,7 +162,7 @@ def test_a_bad_value_through_the_console_script_exits_2_with_one_line(tmp_path):
         ("resume=/no/such/checkpoint.pt", "resume: '/no/such/checkpoint.pt'"),
         ("algo.replay=lifo", "algo.replay: Invalid value 'lifo', expected one of [uniform,"),
         ("budget.checkpoint_every=0", "budget.checkpoint_every: 0 must be >= 1"),
-        ("device=tpu", "device: 'tpu' is not supported yet"),
+        ("device=tpu", "device: 'tpu' is not one of cpu, cuda, cuda:N, mps"),
     ],
 )
 def test_bad_config_values_exit_2_with_one_line(tmp_path, monkeypatch, capsys, override, message):

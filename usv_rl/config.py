@@ -37,6 +37,7 @@ from omegaconf.errors import OmegaConfBaseException
 from usv_rl.algos import ALGORITHMS
 from usv_rl.budget import BudgetConfig
 from usv_rl.checkpoint import LOCK_NAME, RunLock, load_checkpoint
+from usv_rl.devices import resolve_device
 from usv_rl.env import EnvConfig
 from usv_rl.errors import UsvConfigError
 from usv_rl.fields import as_schema, check_fields, ranged, user_error
@@ -62,13 +63,12 @@ class Config:
     algo: Any = MISSING  # DDPGConfig, A2CConfig, ...: the algo option's own schema
     budget: BudgetConfig = MISSING
     seed: int = ranged(0, ge=0, le=2**32 - 1)
-    device: str = "cpu"
+    device: str = "cpu"  # cpu, cuda, cuda:N or mps: env, collector, replay and networks
     resume: str | None = None  # checkpoint file, run folder or MLflow run id to continue
 
     def __post_init__(self) -> None:
         check_fields(self, "")
-        if self.device != "cpu":
-            raise UsvConfigError(f"device: {self.device!r} is not supported yet; only 'cpu' is")
+        resolve_device(self.device)
 
 
 @dataclass

@@ -10,13 +10,15 @@ the TorchRL env (state, specs, resets, the step's bookkeeping): about 400 lines.
 
 from __future__ import annotations
 
+import functools
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
 from typing import Any
 
 import torch
+from omegaconf import OmegaConf
 from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Binary, Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import Compose, EnvBase, InitTracker, RewardSum, StepCounter, TransformedEnv
@@ -448,12 +450,12 @@ class USVEnv(EnvBase):
 def make_env(
     cfg: Any,
     batch_size: int = 1,
-    device: str = "cpu",
+    device: str | torch.device | None = None,
     seed: int | None = None,
     maps: Sequence[Map] | None = None,
 ) -> TransformedEnv:
     """The batched USV env of a composed config, with its observation, step-counter, init and
-    reward-sum transforms.
+    reward-sum transforms, on ``device`` (default ``cfg.device``).
 
     ``maps`` overrides the map pool built from ``cfg.map`` (for evaluation on held-out maps);
     ``seed`` (default ``cfg.seed``) seeds the env's generator (resets, jitter, map draws).
@@ -468,7 +470,7 @@ def make_env(
         reward_cfg,
         batch_size=batch_size,
         resample=cfg.map.resample,
-        device=device,
+        device=cfg.device if device is None else device,
         seed=cfg.seed if seed is None else seed,
     )
     observation = USVObservation(
@@ -483,3 +485,26 @@ def make_env(
         observation, StepCounter(max_steps=env_cfg.max_steps), InitTracker(), RewardSum()
     )
     return TransformedEnv(base, transforms)
+
+
+def worker_env_factories(
+    cfg: Any, batch_size: int, workers: int, seed: int | None = None
+) -> list[Callable[[], TransformedEnv]]:
+    """``workers`` picklable factories of ``batch_size / workers`` boats each, for collector
+    processes: together they start as one env of ``batch_size`` boats does (worker ``k``'s
+    boat ``j`` sails boat ``k * batch_size / workers + j``'s map), worker ``k`` seeded
+    ``seed + k`` (default ``cfg.seed + k``)."""
+    if batch_size % workers:
+        raise UsvConfigError(f"algo.collector_workers: {workers} does not divide {batch_size}")
+    boats = batch_size // workers
+    maps = map_pool(cfg.map, cfg.map.pool_size, cfg.map.seed)
+    plain = OmegaConf.create(OmegaConf.to_container(cfg, resolve=True, enum_to_str=True))
+    first = cfg.seed if seed is None else seed
+    factories = []
+    for k in range(workers):
+        shift = (k * boats) % len(maps)
+        rotated = maps[shift:] + maps[:shift]
+        factories.append(
+            functools.partial(make_env, plain, batch_size=boats, seed=first + k, maps=rotated)
+        )
+    return factories

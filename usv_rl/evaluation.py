@@ -53,18 +53,18 @@ def run_episodes(
     env: TransformedEnv, policy: Callable[[TensorDictBase], TensorDictBase]
 ) -> dict[str, Any]:
     """Run each boat of ``env`` for one episode with ``policy``; per-boat results as arrays."""
-    n = env.batch_size[0]
+    n, on = env.batch_size[0], {"device": env.device}
     max_steps = int(env.base_env.env_cfg.max_steps)
-    finished = torch.zeros(n, dtype=torch.bool)
+    finished = torch.zeros(n, dtype=torch.bool, **on)
     results = {
-        "reward": torch.zeros(n),
-        "steps": torch.zeros(n, dtype=torch.int64),
-        "success": torch.zeros(n, dtype=torch.bool),
-        "reached": torch.zeros(n, dtype=torch.bool),
-        "path_length_m": torch.zeros(n),
-        "turns": torch.zeros(n, dtype=torch.int64),
-        "collisions": torch.zeros(n, dtype=torch.int64),
-        "invalid_actions": torch.zeros(n, dtype=torch.int64),
+        "reward": torch.zeros(n, **on),
+        "steps": torch.zeros(n, dtype=torch.int64, **on),
+        "success": torch.zeros(n, dtype=torch.bool, **on),
+        "reached": torch.zeros(n, dtype=torch.bool, **on),
+        "path_length_m": torch.zeros(n, **on),
+        "turns": torch.zeros(n, dtype=torch.int64, **on),
+        "collisions": torch.zeros(n, dtype=torch.int64, **on),
+        "invalid_actions": torch.zeros(n, dtype=torch.int64, **on),
     }
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
         td = env.reset()
@@ -84,8 +84,8 @@ def run_episodes(
             if bool(finished.all()):
                 break
             td = step_mdp(full)
-    out = {key: value.numpy() for key, value in results.items()}
-    track = torch.stack(positions).numpy()  # [T + 1, N, 2]
+    out = {key: value.cpu().numpy() for key, value in results.items()}
+    track = torch.stack(positions).cpu().numpy()  # [T + 1, N, 2]
     out["trajectories"] = [track[: out["steps"][i] + 1, i] for i in range(n)]
     return out
 

@@ -40,7 +40,7 @@ from tqdm.auto import tqdm
 from usv_rl.algos import Agent, make_agent, restore_agent, select_policy
 from usv_rl.algos.common import whole_batches
 from usv_rl.checkpoint import CHECKPOINT_NAME, RunLock, load_checkpoint, save_checkpoint
-from usv_rl.env import make_env
+from usv_rl.env import make_env, worker_env_factories
 from usv_rl.errors import UsvConfigError
 from usv_rl.evaluation import check_rank, evaluate_agent_sets, greedy_check, is_solved
 from usv_rl.jsonfile import write_json
@@ -151,9 +151,11 @@ class Run:
             self.pending.pop(0)
 
     def save(self) -> Path:
-        """Write the checkpoint, then the metrics it holds to MLflow."""
+        """Write the checkpoint, then the metrics it holds to MLflow, then the checkpoint
+        itself (so ``resume=<run id>`` finds it from any machine that sees the store)."""
         path = self.write_checkpoint()
         self.flush()
+        self.logger.log_artifact(path)
         return path
 
     def release(self, status: str) -> None:
@@ -179,6 +181,7 @@ def train(cfg: Any, run_dir: str | Path, overrides: Sequence[str] = ()) -> Train
         for batch in run.collector:
             frames = counters["frames"] + batch.numel()
             losses = run.agent.learn(batch, frames)
+            run.collector.update_policy_weights_()  # collector processes: the new weights
             counters["iteration"] += 1  # counted once its learning has finished
             counters["frames"] = frames
             finished = record_episodes(run, batch)
@@ -272,8 +275,15 @@ def set_up(cfg: Any, run_dir: Path, overrides: list[str]) -> Run:
 
         frames = budget.total_frames or cfg.algo.total_frames
         total_frames = whole_batches(frames, cfg.algo.frames_per_batch)
+        workers = cfg.algo.collector_workers
+        worker_envs = None
+        if workers > 1:
+            worker_envs = worker_env_factories(cfg, cfg.algo.num_envs, workers, seed=cfg.seed)
         collector = agent.make_collector(
-            env, total_frames=max(total_frames - counters["frames"], 0), warmup=state is None
+            env,
+            total_frames=max(total_frames - counters["frames"], 0),
+            warmup=state is None,
+            worker_envs=worker_envs,
         )
         logger.set_tags({CHECKPOINT_TAG: str(run_dir / CHECKPOINT_NAME)})  # resume=<run id>
         bar = tqdm(total=total_frames, initial=counters["frames"], unit="frame", smoothing=0.1)

@@ -7,7 +7,7 @@ they share in ``replay``, on-policy pieces in ``a2c``, ``common``), and the agen
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -45,8 +45,16 @@ class Agent(Protocol):
     def greedy_policy(self) -> TensorDictModuleBase:
         """The deterministic policy the evaluation runs."""
 
-    def make_collector(self, env: EnvBase, *, total_frames: int, warmup: bool = True) -> Collector:
-        """The collector of ``total_frames`` frames; ``warmup=False`` skips random frames."""
+    def make_collector(
+        self,
+        env: EnvBase,
+        *,
+        total_frames: int,
+        warmup: bool = True,
+        worker_envs: Sequence[Callable[[], EnvBase]] | None = None,
+    ) -> Collector:
+        """The collector of ``total_frames`` frames; ``warmup=False`` skips random frames;
+        ``worker_envs``: one env factory per process when ``algo.collector_workers`` > 1."""
 
     def learn(self, batch: TensorDictBase, frames: int) -> dict[str, float]:
         """Learn from a collected ``[num_envs, T]`` batch; ``frames`` collected so far."""

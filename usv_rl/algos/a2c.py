@@ -30,7 +30,6 @@ from typing import Any
 import torch
 from tensordict import TensorDictBase
 from torch import nn
-from torchrl.collectors import Collector
 from torchrl.data import TensorSpec
 from torchrl.envs import EnvBase
 from torchrl.modules import ProbabilisticActor, ValueOperator
@@ -50,7 +49,7 @@ class CriticLoss(StrEnum):
 
 
 @dataclass
-class OnPolicyConfig:
+class OnPolicyConfig(common.ExecutionConfig):
     """What A2C and PPO share (Hydra node ``algo``): DDPG's network sizes, hundreds of boats
     per batch, GAE (README, "Learners": how these defaults were found)."""
 
@@ -183,31 +182,26 @@ def gradient_step(
     return stats
 
 
-class OnPolicyAgent:
+class OnPolicyAgent(common.CollectingAgent):
     """An :class:`usv_rl.algos.Agent` that computes GAE on every batch, takes the learner's
     :meth:`gradient_steps` on it and drops it. ``build_loss`` makes the learner's loss."""
 
     def __init__(self, cfg: OnPolicyConfig, env: EnvBase, build_loss: Callable) -> None:
-        self.cfg = cfg
+        self.cfg, self.device = cfg, env.device
         obs_dim = env.observation_spec["observation"].shape[-1]
-        self.actor = make_actor(cfg, obs_dim, env.action_spec)
-        self.critic = make_critic(cfg, obs_dim)
+        self.actor = make_actor(cfg, obs_dim, env.action_spec).to(self.device)
+        self.critic = make_critic(cfg, obs_dim).to(self.device)
         self.loss = build_loss(cfg, self.actor, self.critic)
         self.optimizer = make_optimizer(cfg, self.loss)
         self.greedy_policy = common.GreedyPolicy(self.actor)
-        self._random_frames = cfg.init_random_frames
+        self.random_frames = cfg.init_random_frames
+        # one gradient step, compiled and under autocast as configured
+        self.step = common.accelerated(gradient_step, cfg, self.device)
 
     @property
     def policy(self) -> ProbabilisticActor:
         """The stochastic actor (samples under the collector's RANDOM exploration type)."""
         return self.actor
-
-    def make_collector(self, env: EnvBase, *, total_frames: int, warmup: bool = True) -> Collector:
-        """The collector; ``warmup=False`` (resuming) skips the random warm-up frames."""
-        self._random_frames = self.cfg.init_random_frames if warmup else 0
-        return common.make_collector(
-            self.cfg, env, self.policy, total_frames=total_frames, warmup=warmup
-        )
 
     def learn(self, batch: TensorDictBase, frames: int) -> dict[str, float]:
         """GAE on the batch, then the learner's gradient steps on it."""
@@ -215,7 +209,7 @@ class OnPolicyAgent:
         for group in self.optimizer.param_groups:
             group["lr"] = lr
         stats = {"lr": lr}
-        if frames - batch.numel() < self._random_frames:  # collected by the random policy
+        if frames - batch.numel() < self.random_frames:  # collected by the random policy
             return stats
         # the transition, and the behaviour policy's log-probability (PPO's ratio reads it)
         keys = (*common.TRANSITION_KEYS, self.loss.tensor_keys.sample_log_prob)
@@ -248,6 +242,6 @@ class A2CAgent(OnPolicyAgent):
     def gradient_steps(self, data: TensorDictBase) -> list[dict[str, float]]:
         """``updates_per_batch`` steps on all of the batch."""
         return [
-            gradient_step(data, self.loss, self.optimizer, self.cfg)
+            self.step(data, self.loss, self.optimizer, self.cfg)
             for _ in range(self.cfg.updates_per_batch)
         ]

@@ -3,7 +3,8 @@ transition keys, averages."""
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from enum import StrEnum
 from typing import Any
 
@@ -11,13 +12,15 @@ import torch
 from tensordict import TensorDictBase
 from tensordict.nn import NormalParamExtractor, TensorDictModule, TensorDictModuleBase
 from torch import nn
-from torchrl.collectors import Collector
+from torchrl.collectors import Collector, MultiSyncCollector
 from torchrl.data import Bounded, Categorical, TensorSpec
 from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.modules import MLP, ProbabilisticActor, TanhNormal
 
+from usv_rl.devices import autocast
 from usv_rl.errors import UsvConfigError
+from usv_rl.fields import ranged
 
 # The entries a learner needs from a collector batch; the rest (env diagnostics, counters, OU
 # state, ...) is dropped before replay or GAE so it costs neither memory nor copies.
@@ -53,8 +56,24 @@ def mlp(hidden_sizes: Sequence[int], activation: Activation, in_features: int, o
     )
 
 
+@dataclass
+class ExecutionConfig:
+    """How a learner runs, whatever it learns (the first fields of every ``algo`` schema)."""
+
+    # processes collecting at once (TorchRL's MultiSyncCollector), each stepping num_envs / K
+    # boats of its own; 1: the one Collector in the training process
+    collector_workers: int = ranged(1, ge=1)
+    compile: bool = False  # torch.compile of the gradient step (README, "Devices")
+    amp: bool = False  # the gradient step under bfloat16 autocast
+
+
 def check_collection(cfg: Any, where: str = "algo") -> None:
     """Cross-field checks of the collection settings every learner has."""
+    if cfg.num_envs % cfg.collector_workers:
+        raise UsvConfigError(
+            f"{where}.collector_workers: {cfg.collector_workers} does not divide "
+            f"num_envs={cfg.num_envs} (each worker steps num_envs / collector_workers boats)"
+        )
     if not cfg.hidden_sizes:
         raise UsvConfigError(f"{where}.hidden_sizes: [] needs at least one hidden layer")
     if cfg.frames_per_batch % cfg.num_envs:
@@ -145,28 +164,86 @@ def whole_batches(frames: int, frames_per_batch: int) -> int:
 
 
 def make_collector(
-    cfg: Any, env: EnvBase, policy: Any, *, total_frames: int, warmup: bool = True
-) -> Collector:
-    """The TorchRL ``Collector`` every learner uses: ``[num_envs, T]`` batches.
+    cfg: Any,
+    env: EnvBase,
+    policy: Any,
+    *,
+    total_frames: int,
+    warmup: bool = True,
+    worker_envs: Sequence[Callable[[], EnvBase]] | None = None,
+) -> Collector | MultiSyncCollector:
+    """The TorchRL collector every learner uses: ``[num_envs, T]`` batches on ``env.device``.
 
     Batches follow each other without resets (``reset_at_each_iter=False``): the n-step replay
     transform and GAE both rely on consecutive batches of the same episodes. ``warmup=False``
-    (resuming) skips the uniform-random warm-up frames.
+    (resuming) skips the uniform-random warm-up frames. With ``cfg.collector_workers`` K > 1,
+    ``worker_envs`` are K factories of ``num_envs / K`` boats each: a ``MultiSyncCollector``
+    runs one per process and concatenates their ``[num_envs / K, T]`` batches along the boats,
+    in worker order, so the learner sees the same ``[num_envs, T]`` layout. Call
+    ``update_policy_weights_()`` after each update (the workers hold copies of the policy).
     """
     if env.batch_size.numel() != cfg.num_envs:
         raise UsvConfigError(
             f"algo.num_envs: {cfg.num_envs} but the env has batch_size {tuple(env.batch_size)}"
         )
-    return Collector(
-        env,
-        policy,
+    shared = dict(
         frames_per_batch=cfg.frames_per_batch,
         total_frames=total_frames,
         init_random_frames=cfg.init_random_frames if warmup else 0,
         exploration_type=ExplorationType.RANDOM,
-        device="cpu",
+        device=env.device,  # the env, the policy and the batches: one device
         reset_at_each_iter=False,
     )
+    if cfg.collector_workers == 1:
+        return Collector(env, policy, **shared)
+    if worker_envs is None or len(worker_envs) != cfg.collector_workers:
+        given = 0 if worker_envs is None else len(worker_envs)
+        raise ValueError(f"collector_workers={cfg.collector_workers} but {given} env factories")
+    return MultiSyncCollector(list(worker_envs), policy, cat_results=0, use_buffers=True, **shared)
+
+
+class CollectingAgent:
+    """The collector builder every agent shares: ``cfg`` and ``policy`` are the agent's;
+    ``random_frames`` is what its collector collects with the uniform-random policy."""
+
+    cfg: Any
+    policy: Any
+    random_frames: int = 0
+
+    def make_collector(
+        self,
+        env: EnvBase,
+        *,
+        total_frames: int,
+        warmup: bool = True,
+        worker_envs: Sequence[Callable[[], EnvBase]] | None = None,
+    ) -> Collector | MultiSyncCollector:
+        """The collector; ``warmup=False`` (resuming) skips the random warm-up frames;
+        ``worker_envs``: the env factories of ``algo.collector_workers`` > 1."""
+        self.random_frames = self.cfg.init_random_frames if warmup else 0
+        return make_collector(
+            self.cfg,
+            env,
+            self.policy,
+            total_frames=total_frames,
+            warmup=warmup,
+            worker_envs=worker_envs,
+        )
+
+
+def accelerated(step: Callable, cfg: Any, device: torch.device) -> Callable:
+    """A gradient step compiled with ``torch.compile`` when ``cfg.compile`` and run under
+    bfloat16 autocast on ``device`` when ``cfg.amp``; ``step`` itself when neither."""
+    if cfg.compile:
+        step = torch.compile(step)
+    if not cfg.amp:
+        return step
+
+    def under_autocast(*args: Any, **kwargs: Any) -> Any:
+        with autocast(device, enabled=True):
+            return step(*args, **kwargs)
+
+    return under_autocast
 
 
 def mean_stats(updates: Sequence[Mapping[str, float]]) -> dict[str, float]:

@@ -169,16 +169,16 @@ class DDPGAgent(replay.OffPolicyAgent):
     """The pieces above wired together as an :class:`usv_rl.algos.Agent` for the training loop."""
 
     def __init__(self, cfg: DDPGConfig, env: EnvBase) -> None:
-        self.cfg = cfg
+        self.cfg, self.device = cfg, env.device
         obs_dim = env.observation_spec["observation"].shape[-1]
-        self.actor = make_actor(cfg, obs_dim, env.action_spec)
-        self.critic = make_critic(cfg, obs_dim, env.action_spec.shape[-1])
-        self.policy = make_exploration_policy(self.actor, cfg, env.action_spec)
+        self.actor = make_actor(cfg, obs_dim, env.action_spec).to(self.device)
+        self.critic = make_critic(cfg, obs_dim, env.action_spec.shape[-1]).to(self.device)
+        self.policy = make_exploration_policy(self.actor, cfg, env.action_spec).to(self.device)
         self.greedy_policy = self.actor  # mu(s) without noise, for evaluation
         self.loss = make_loss(cfg, self.actor, self.critic)
         self.target_updater = make_target_updater(self.loss, cfg)
         self.optimizers = make_optimizers(cfg, self.loss)
-        self.buffer = replay.make_replay_buffer(cfg)
+        self.buffer = replay.make_replay_buffer(cfg, self.device)
 
     def explore(self, frames: int) -> dict[str, float]:
         """The OU sigma for ``frames`` collected frames."""

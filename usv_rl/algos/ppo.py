@@ -69,7 +69,7 @@ def minibatches(data: TensorDictBase, cfg: PPOConfig) -> list[TensorDictBase]:
     return [
         flat[index]
         for _ in range(cfg.epochs)
-        for index in torch.randperm(flat.numel()).split(cfg.minibatch_size)
+        for index in torch.randperm(flat.numel(), device=flat.device).split(cfg.minibatch_size)
     ]
 
 
@@ -82,6 +82,6 @@ class PPOAgent(a2c.OnPolicyAgent):
     def gradient_steps(self, data: TensorDictBase) -> list[dict[str, float]]:
         """One step per minibatch of every epoch."""
         return [
-            a2c.gradient_step(batch, self.loss, self.optimizer, self.cfg)
+            self.step(batch, self.loss, self.optimizer, self.cfg)
             for batch in minibatches(data, self.cfg)
         ]

@@ -31,9 +31,10 @@ bootstrap value: the smaller twin target, with target-policy noise or the entrop
 
 from __future__ import annotations
 
+import functools
 import math
 import warnings
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from enum import StrEnum
 from typing import Any
@@ -41,14 +42,13 @@ from typing import Any
 import torch
 from tensordict import TensorDictBase
 from torch import nn
-from torchrl.collectors import Collector
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.data.replay_buffers.samplers import (
     PrioritizedSampler,
     PrioritizedSliceSampler,
     RandomSampler,
 )
-from torchrl.envs import EnvBase, MultiStepTransform
+from torchrl.envs import MultiStepTransform
 from torchrl.objectives import SoftUpdate
 
 import usv_rl.algos.common as common
@@ -75,7 +75,7 @@ class Replay(StrEnum):
 
 
 @dataclass
-class OffPolicyConfig:
+class OffPolicyConfig(common.ExecutionConfig):
     """Networks, optimisation, replay and collection of an off-policy learner (``algo``)."""
 
     name: str = "ddpg"
@@ -129,11 +129,13 @@ def make_replay_buffer(
     """Replay buffer of Algorithm 1: ``[n_envs, T]`` batches, n-step transform, ``replay`` sampler.
 
     Extend it with :func:`extend_buffer` (collector batches of shape ``[num_envs, T]``, in order).
-    The ``prioritized`` trees stay on the CPU whatever ``device`` is (the installed torchrl wheel
-    has no CUDA segment trees); ``prioritized_sequences`` has no such option, so keep its storage
-    on the CPU.
+    The storage is on ``device``. The ``prioritized`` trees stay on the CPU whatever ``device``
+    is (the installed torchrl wheel has no CUDA segment trees); ``prioritized_sequences`` finds
+    its slices in the storage with CPU code, so its storage stays on the CPU and samples are
+    moved to ``device`` by the agent.
     """
     capacity = buffer_capacity(cfg)
+    storage_device = "cpu" if cfg.replay == Replay.prioritized_sequences else device
     if cfg.replay == Replay.uniform:
         sampler = RandomSampler()
     elif cfg.replay == Replay.prioritized:
@@ -161,7 +163,7 @@ def make_replay_buffer(
             n_steps=cfg.n_steps, gamma=cfg.gamma, done_keys=["done", "truncated"]
         )
     return TensorDictReplayBuffer(
-        storage=LazyTensorStorage(capacity, ndim=2, device=device),
+        storage=LazyTensorStorage(capacity, ndim=2, device=storage_device),
         sampler=sampler,
         batch_size=cfg.batch_size,
         transform=transform,
@@ -201,7 +203,7 @@ def update_priorities(
     learner turns its own into ``abs_td_error`` [batch].)"""
     if not isinstance(buffer.sampler, PrioritizedSampler):
         return
-    buffer.update_priority(sample["index"], abs_td_error.detach().reshape(-1))
+    buffer.update_priority(sample["index"].cpu(), abs_td_error.detach().reshape(-1).cpu())
 
 
 class FusedSoftUpdate(SoftUpdate):
@@ -258,16 +260,17 @@ def descend(optimizer: torch.optim.Optimizer, loss: torch.Tensor, max_norm: floa
     optimizer.step()
 
 
-class OffPolicyAgent:
+class OffPolicyAgent(common.CollectingAgent):
     """An :class:`usv_rl.algos.Agent` that stores every batch in the replay buffer and, once
     warm-up is over, takes ``updates_per_batch`` gradient steps on samples of it.
 
-    A learner sets ``cfg``, ``policy``, ``greedy_policy``, ``loss``, ``buffer`` and
-    ``optimizers`` (name -> optimiser), and defines :meth:`update` (one gradient step on a
-    sample) and :meth:`explore` (its exploration schedule at ``frames``).
+    A learner sets ``cfg``, ``device`` (its env's), ``policy``, ``greedy_policy``, ``loss``,
+    ``buffer`` and ``optimizers`` (name -> optimiser), and defines :meth:`update` (one gradient
+    step on a sample) and :meth:`explore` (its exploration schedule at ``frames``).
     """
 
     cfg: OffPolicyConfig
+    device: torch.device
     policy: Any
     greedy_policy: Any
     loss: nn.Module
@@ -282,11 +285,10 @@ class OffPolicyAgent:
         """Set the exploration for ``frames`` collected frames; the statistics to log."""
         return {}
 
-    def make_collector(self, env: EnvBase, *, total_frames: int, warmup: bool = True) -> Collector:
-        """The collector; ``warmup=False`` (resuming) skips the random warm-up frames."""
-        return common.make_collector(
-            self.cfg, env, self.policy, total_frames=total_frames, warmup=warmup
-        )
+    @functools.cached_property
+    def step(self) -> Callable[[TensorDictBase], dict[str, float]]:
+        """:meth:`update`, compiled and under autocast as ``cfg.compile`` / ``cfg.amp`` say."""
+        return common.accelerated(self.update, self.cfg, self.device)
 
     def learn(self, batch: TensorDictBase, frames: int) -> dict[str, float]:
         """Store the batch, then ``updates_per_batch`` gradient steps once warm-up is over."""
@@ -297,7 +299,10 @@ class OffPolicyAgent:
         extend_buffer(self.buffer, batch)
         if frames < self.cfg.init_random_frames or len(self.buffer) < self.cfg.batch_size:
             return stats
-        updates = [self.update(self.buffer.sample()) for _ in range(updates_per_batch(self.cfg))]
+        updates = [
+            self.step(self.buffer.sample().to(self.device))
+            for _ in range(updates_per_batch(self.cfg))
+        ]
         return {**stats, **common.mean_stats(updates)}
 
     def state_dict(self) -> dict[str, Any]:

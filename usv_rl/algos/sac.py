@@ -113,16 +113,17 @@ class SACAgent(replay.OffPolicyAgent):
     """The pieces above wired together as an :class:`usv_rl.algos.Agent` for the training loop."""
 
     def __init__(self, cfg: SACConfig, env: EnvBase) -> None:
-        self.cfg = cfg
+        self.cfg, self.device = cfg, env.device
         obs_dim = env.observation_spec["observation"].shape[-1]
         self.actor = common.make_stochastic_actor(cfg, obs_dim, env.action_spec, "SAC")
-        critic = ddpg.make_critic(cfg, obs_dim, env.action_spec.shape[-1])
+        self.actor.to(self.device)
+        critic = ddpg.make_critic(cfg, obs_dim, env.action_spec.shape[-1]).to(self.device)
         self.policy = self.actor  # samples under the collector's RANDOM exploration type
         self.greedy_policy = common.GreedyPolicy(self.actor)
         self.loss = make_loss(cfg, self.actor, critic, env.action_spec)
         self.target_updater = replay.FusedSoftUpdate(self.loss, tau=cfg.tau)
         self.optimizers = make_optimizers(cfg, self.loss)
-        self.buffer = replay.make_replay_buffer(cfg)
+        self.buffer = replay.make_replay_buffer(cfg, self.device)
 
     def update(self, sample: TensorDictBase) -> dict[str, float]:
         """One SAC step on a replay sample."""

@@ -91,18 +91,19 @@ class TD3Agent(replay.OffPolicyAgent):
     """The pieces above wired together as an :class:`usv_rl.algos.Agent` for the training loop."""
 
     def __init__(self, cfg: TD3Config, env: EnvBase) -> None:
-        self.cfg = cfg
+        self.cfg, self.device = cfg, env.device
         obs_dim = env.observation_spec["observation"].shape[-1]
-        self.actor = ddpg.make_actor(cfg, obs_dim, env.action_spec)
-        critic = ddpg.make_critic(cfg, obs_dim, env.action_spec.shape[-1])
+        self.actor = ddpg.make_actor(cfg, obs_dim, env.action_spec).to(self.device)
+        critic = ddpg.make_critic(cfg, obs_dim, env.action_spec.shape[-1]).to(self.device)
         self.policy = ddpg.make_exploration_policy(self.actor, cfg, env.action_spec)
+        self.policy.to(self.device)
         self.greedy_policy = self.actor
         self.loss = make_loss(cfg, self.actor, critic, env.action_spec)
         self.target_updater = replay.FusedSoftUpdate(self.loss, tau=cfg.tau)
         self.optimizers = replay.actor_critic_adams(
             cfg, self.loss.actor_network_params, self.loss.qvalue_network_params
         )
-        self.buffer = replay.make_replay_buffer(cfg)
+        self.buffer = replay.make_replay_buffer(cfg, self.device)
         self.critic_steps = 0
 
     def explore(self, frames: int) -> dict[str, float]:

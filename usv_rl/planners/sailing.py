@@ -128,7 +128,8 @@ def plan_and_sail(
     planned_m = [path_length(p) * m.cell_size_m for p, m in zip(paths, maps, strict=True)]
     shortest_m = [shortest_path_length_m(m, clearance) for m in maps]
 
-    sail_cfg = OmegaConf.merge(cfg, {"map": {"resample": "fixed"}})
+    # the follower is a few tensor ops per step: planners sail on the CPU whatever cfg.device is
+    sail_cfg = OmegaConf.merge(cfg, {"map": {"resample": "fixed"}, "device": "cpu"})
     env = make_env(sail_cfg, batch_size=len(maps), maps=maps)
     discrete = DISCRETE5_STEER if sail_cfg.env.action_space == ActionSpace.discrete5 else None
     follower = LOSFollower(
