@@ -22,7 +22,8 @@ if os.environ.get("PYTEST_XDIST_WORKER"):
 
 REPO = Path(__file__).resolve().parent.parent
 EXPERIMENT = "usv-rl"
-SEEDS = ("0", "1")
+# seeds per launcher: the joblib sweep runs its four jobs at once, all into one SQLite store
+SEEDS = {"basic": ("0", "1"), "joblib": ("0", "1", "2", "3")}
 # The smoke algo options (4 boats x 64 steps a batch) for two iterations, with 32-step episodes
 # so that every iteration finishes some; DDPG learns from the second one on.
 TINY = [
@@ -38,11 +39,14 @@ TINY_DDPG = ["algo.init_random_frames=256"]
 
 @dataclass(frozen=True)
 class Sweep:
-    """One finished ``usv-train -m`` sweep: its launcher, algorithm and Hydra sweep dir."""
+    """One finished ``usv-train -m`` sweep: its launcher, algorithm, seeds, Hydra sweep dir
+    and what it printed on stderr."""
 
     launcher: str
     algorithm: str
+    seeds: tuple[str, ...]
     sweep_dir: Path
+    stderr: str
 
 
 @dataclass(frozen=True)
@@ -52,7 +56,6 @@ class SweepStore:
     root: Path
     tracking_uri: str
     experiment: str
-    seeds: tuple[str, ...]
     sweeps: dict[str, Sweep]  # by launcher: basic, joblib
 
 
@@ -86,14 +89,14 @@ def run_in_process(monkeypatch: pytest.MonkeyPatch, cwd: Path, app: str, *args: 
 
 
 def run_sweep(root: Path, launcher: str, algorithm: str) -> Sweep:
-    """``python -m usv_rl.apps.train -m seed=0,1`` with a tiny budget into the store."""
-    sweep_dir = root / f"sweep-{launcher}"
+    """``python -m usv_rl.apps.train -m seed=...`` with a tiny budget into the store."""
+    sweep_dir, seeds = root / f"sweep-{launcher}", SEEDS[launcher]
     args = [
         sys.executable,
         "-m",
         "usv_rl.apps.train",
         "-m",
-        f"seed={','.join(SEEDS)}",
+        f"seed={','.join(seeds)}",
         f"algo={algorithm}_smoke",
         *TINY,
         *(TINY_DDPG if algorithm == "ddpg" else []),
@@ -102,26 +105,25 @@ def run_sweep(root: Path, launcher: str, algorithm: str) -> Sweep:
         f"hydra.sweep.dir={sweep_dir}",
     ]
     if launcher == "joblib":
-        args += ["hydra/launcher=joblib", "hydra.launcher.n_jobs=2"]
+        args += ["hydra/launcher=joblib", f"hydra.launcher.n_jobs={len(seeds)}"]
     result = subprocess.run(
         args, cwd=root, env=sandbox_env(root), capture_output=True, text=True, timeout=600
     )
     assert result.returncode == 0, f"{launcher} sweep failed:\n{result.stderr[-4000:]}"
-    return Sweep(launcher=launcher, algorithm=algorithm, sweep_dir=sweep_dir)
+    return Sweep(launcher, algorithm, seeds, sweep_dir, result.stderr)
 
 
 @pytest.fixture(scope="session")
 def sweep_store(tmp_path_factory: pytest.TempPathFactory) -> SweepStore:
-    """DDPG seeds 0,1 with the basic launcher, then A2C seeds 0,1 with joblib, one store."""
+    """DDPG seeds 0,1 with the basic launcher, then A2C seeds 0-3 with joblib (4 jobs at
+    once), one store."""
     root = tmp_path_factory.mktemp("sweeps")
     sweeps = {
         "basic": run_sweep(root, "basic", "ddpg"),
         "joblib": run_sweep(root, "joblib", "a2c"),
     }
     uri = f"sqlite:///{root / 'store' / 'mlflow.db'}"
-    return SweepStore(
-        root=root, tracking_uri=uri, experiment=EXPERIMENT, seeds=SEEDS, sweeps=sweeps
-    )
+    return SweepStore(root=root, tracking_uri=uri, experiment=EXPERIMENT, sweeps=sweeps)
 
 
 # ----------------------------------------------------------------------------------------------

@@ -104,7 +104,8 @@ def test_notebook_tabulates_every_logged_algorithm(sweep_store, kernel_env, monk
     runs = client.search_runs([experiment.experiment_id])  # the original store: no table4 run
     for algorithm in algorithms:
         mine = [run for run in runs if run.data.tags.get("algorithm") == algorithm]
-        assert len(mine) == len(sweep_store.seeds)
+        (sweep,) = [s for s in sweep_store.sweeps.values() if s.algorithm == algorithm]
+        assert len(mine) == len(sweep.seeds)
         for metric in ("eval/held_out/avg_reward", "eval/paper/reach_rate", "train/return_100"):
             mean, half = t_interval([run.data.metrics[metric] for run in mine])
             row = table.loc[(algorithm, metric)]

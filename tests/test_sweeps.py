@@ -23,30 +23,31 @@ def test_the_store_holds_one_parent_per_sweep_and_nothing_else(sweep_store):
     parents = [run for run in runs if PARENT_TAG not in run.data.tags]
     children = [run for run in runs if PARENT_TAG in run.data.tags]
     assert len(parents) == len(sweep_store.sweeps)
-    assert len(children) == len(sweep_store.seeds) * len(sweep_store.sweeps)
+    assert len(children) == sum(len(sweep.seeds) for sweep in sweep_store.sweeps.values())
     parent_ids = {run.info.run_id for run in parents}
     assert {run.data.tags[PARENT_TAG] for run in children} == parent_ids
     assert all("algorithm" not in run.data.tags for run in parents)  # parents train nothing
 
 
 @pytest.mark.parametrize("launcher", ["basic", "joblib"])
-def test_sweep_nests_two_finished_seed_runs_under_one_parent(sweep_store, launcher):
+def test_sweep_nests_every_finished_seed_run_under_one_parent(sweep_store, launcher):
     sweep = sweep_store.sweeps[launcher]
     runs = runs_of(sweep_store)
     children = [run for run in runs if run.data.tags.get("algorithm") == sweep.algorithm]
-    assert len(children) == len(sweep_store.seeds)
+    assert len(children) == len(sweep.seeds)
     (parent_id,) = {run.data.tags[PARENT_TAG] for run in children}
     (parent,) = [run for run in runs if run.info.run_id == parent_id]
     assert parent.info.status == "FINISHED"
     assert PARENT_TAG not in parent.data.tags
-    assert [run.info.status for run in children] == ["FINISHED"] * len(sweep_store.seeds)
-    assert sorted(run.data.tags["seed"] for run in children) == list(sweep_store.seeds)
-    assert sorted(run.data.params["seed"] for run in children) == list(sweep_store.seeds)
+    assert [run.info.status for run in children] == ["FINISHED"] * len(sweep.seeds)
+    assert sorted(run.data.tags["seed"] for run in children) == list(sweep.seeds)
+    assert sorted(run.data.params["seed"] for run in children) == list(sweep.seeds)
     for run in children:
         assert run.data.params["algo.name"] == sweep.algorithm
         assert run.data.metrics["frames"] == 512.0
         assert 0.0 <= run.data.metrics["eval/held_out/success_rate"] <= 1.0
         assert "train/episode_reward" in run.data.metrics  # 32-step episodes finished
+    assert "database is locked" not in sweep.stderr  # joblib: four jobs, one SQLite file
 
 
 @pytest.mark.parametrize("launcher", ["basic", "joblib"])
@@ -54,6 +55,6 @@ def test_sweep_dir_has_one_job_folder_per_seed(sweep_store, launcher):
     sweep = sweep_store.sweeps[launcher]
     multirun = (sweep.sweep_dir / "multirun.yaml").read_text()
     assert ("JoblibLauncher" in multirun) == (launcher == "joblib")
-    for job in range(len(sweep_store.seeds)):
+    for job in range(len(sweep.seeds)):
         assert (sweep.sweep_dir / str(job) / "eval.json").is_file()
         assert (sweep.sweep_dir / str(job) / "checkpoint.pt").is_file()

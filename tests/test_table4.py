@@ -282,7 +282,7 @@ def test_from_sweep_multirun_folder_and_mlflow(sweep_store, tmp_path, monkeypatc
     table4_in_process(monkeypatch, tmp_path, *from_mlflow_args, store, "logger=none")
     table = json.loads((from_mlflow / "table4.json").read_text())
     for sweep in sweep_store.sweeps.values():
-        assert table[sweep.algorithm]["runs"] == len(sweep_store.seeds)
+        assert table[sweep.algorithm]["runs"] == len(sweep.seeds)
         assert table[sweep.algorithm]["success_rate"]["mean"] is not None
     assert (from_mlflow / FIGURES[1]).is_file()
 

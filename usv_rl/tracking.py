@@ -26,8 +26,10 @@ import atexit
 import contextlib
 import dataclasses
 import os
+import shutil
 import subprocess
 import sys
+import tempfile
 import time
 import urllib.error
 import urllib.request
@@ -491,8 +493,6 @@ class MLflowRunLogger(TrackingLogger):
         self, name: str, video: Tensor, step: int | None = None, fps: int = 30, **kwargs: Any
     ) -> None:
         """Save a uint8 video `[T, C, H, W]` (or `[N, T, C, H, W]`: last one) as a GIF artifact."""
-        import tempfile
-
         from PIL import Image
 
         if video.ndim == 5:
@@ -634,7 +634,9 @@ def run_lock_path(cfg: LoggerConfig | DictConfig, run_id: str | None) -> Path | 
 
 
 def find_checkpoint(resume: str, cfg: LoggerConfig | DictConfig) -> Path:
-    """``resume`` is a checkpoint file, a run folder holding one, or an MLflow run id."""
+    """``resume`` is a checkpoint file, a run folder holding one, or an MLflow run id. A run's
+    checkpoint is the file its tag names when this machine has it, else the run's
+    ``checkpoint.pt`` artifact, fetched from the artifact store into a new local folder."""
     candidate = Path(str(resume))
     if candidate.is_dir():
         candidate = candidate / CHECKPOINT_NAME
@@ -643,8 +645,28 @@ def find_checkpoint(resume: str, cfg: LoggerConfig | DictConfig) -> Path:
     if candidate.suffix or os.sep in str(resume):
         raise UsvConfigError(f"resume: {str(resume)!r} is not a checkpoint file or run folder")
     path = checkpoint_path_of_run(cfg, str(resume))
-    if path is None or not Path(path).is_file():
+    if path is not None and Path(path).is_file():
+        return Path(path)
+    fetched = fetch_checkpoint_artifact(cfg, str(resume))
+    if fetched is None:
         raise UsvConfigError(f"resume: no checkpoint found for MLflow run {str(resume)!r}")
+    return fetched
+
+
+def fetch_checkpoint_artifact(cfg: LoggerConfig | DictConfig, run_id: str) -> Path | None:
+    """Download run ``run_id``'s ``checkpoint.pt`` artifact into a new temporary folder; None
+    when the run or the artifact is not in the store."""
+    if logger_config(cfg).backend != Backend.mlflow:
+        return None
+    mlflow = _import_mlflow()
+    folder = tempfile.mkdtemp(prefix="usv-rl-resume-")
+    try:
+        path = _client(resolve_tracking_uri(cfg)).download_artifacts(
+            run_id, CHECKPOINT_NAME, folder
+        )
+    except (mlflow.MlflowException, OSError):
+        shutil.rmtree(folder, ignore_errors=True)
+        return None
     return Path(path)
 
 
@@ -652,13 +674,10 @@ def finished_runs(name: str, cfg: LoggerConfig | DictConfig) -> list[dict[str, A
     """The FINISHED runs of MLflow experiment ``name`` that trained something (an ``algorithm``
     tag other than ``table4``): each its run id, tags, last metrics and checkpoint (the file
     its tag names, else its ``checkpoint.pt`` artifact; ``{}`` when neither is there)."""
-    import tempfile
-
     uri = resolve_tracking_uri(cfg)
     missing = f"from_sweep: {name!r} is neither a folder nor an MLflow experiment in {uri}"
     if uri.startswith("sqlite:///") and not Path(uri.removeprefix("sqlite:///")).is_file():
         raise UsvConfigError(missing)
-    mlflow = _import_mlflow()
     client = _client(uri)
     experiment = client.get_experiment_by_name(name)
     if experiment is None:
@@ -680,11 +699,7 @@ def finished_runs(name: str, cfg: LoggerConfig | DictConfig) -> list[dict[str, A
             continue
         path = run.data.tags.get(CHECKPOINT_TAG)
         if not path or not Path(path).is_file():
-            try:
-                folder = tempfile.mkdtemp(prefix="usv-rl-")
-                path = client.download_artifacts(run.info.run_id, CHECKPOINT_NAME, folder)
-            except (mlflow.MlflowException, OSError):
-                path = None
+            path = fetch_checkpoint_artifact(cfg, run.info.run_id)
         state = {**load_checkpoint(path), "path": str(path)} if path else {}
         runs.append(
             {
