@@ -38,6 +38,17 @@ SEEDS = ("0", "1", "2", "3")
 PARENT_TAG = "mlflow.parentRunId"
 
 
+def test_the_ray_extra_leaves_the_pinned_torch_stack_as_it_is():
+    from importlib.metadata import requires, version
+
+    assert version("torch").split("+")[0] == "2.14.1"
+    assert (version("torchrl"), version("tensordict")) == ("0.14.1", "0.14.3")
+    assert version("cloudpickle").split(".")[0] == "2"  # the plugin's cloudpickle<3
+    assert not [r for r in requires("ray") or [] if r.startswith("torch")]
+    checked = subprocess.run([sys.executable, "-m", "pip", "check"], capture_output=True, text=True)
+    assert checked.returncode == 0, checked.stdout  # joblib<1.6 resolves beside cloudpickle 2
+
+
 def free_port() -> int:
     with socket.socket() as probe:
         probe.bind(("127.0.0.1", 0))
