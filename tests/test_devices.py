@@ -9,7 +9,7 @@ import sys
 
 import pytest
 import torch
-from conftest import REPO, run_in_process, sandbox_env, transitions
+from conftest import REPO, TINY, run_in_process, sandbox_env, transitions
 from torchrl.collectors import Collector, MultiSyncCollector
 
 from usv_rl import compose, make_env
@@ -62,11 +62,15 @@ def test_the_cli_refuses_a_device_it_cannot_use_with_status_2(tmp_path, monkeypa
     assert code == 2 and len(lines) == 1 and lines[0].startswith("error: device: "), lines
 
 
+DEVICES = ["cpu", pytest.param("cuda", marks=[pytest.mark.cuda, NO_CUDA])]
+
+
+@pytest.mark.parametrize("device", DEVICES)
 @pytest.mark.parametrize("algo", ["ddpg", "td3", "sac", "a2c", "ppo"])
-def test_networks_replay_and_collector_follow_the_env_device(algo):
-    cfg = compose([f"algo={algo}_smoke"])
+def test_networks_replay_and_collector_follow_the_env_device(algo, device):
+    cfg = compose([f"algo={algo}_smoke", f"device={device}"])
     env = make_env(cfg, batch_size=cfg.algo.num_envs)
-    assert env.device == torch.device(cfg.device)
+    assert env.device.type == device
     agent = make_agent(cfg.algo, env)
     assert {p.device for p in agent.loss.parameters()} == {env.device}
     assert {b.device for b in agent.policy.buffers()} <= {env.device}
@@ -197,3 +201,19 @@ def test_two_collector_processes_give_one_batch_and_take_new_weights():
         assert float(second["loc"].abs().max()) == 0.0  # the workers sampled with zero weights
     finally:
         collector.shutdown()
+
+
+def test_a_run_trained_elsewhere_resumes_here_on_another_device(tmp_path, monkeypatch, capsys):
+    tiny = ["algo=a2c_smoke", *TINY, "logger=none"]
+    assert run_in_process(monkeypatch, tmp_path, "train", *tiny, "hydra.run.dir=first") == 0
+    checkpoint = tmp_path / "first" / "checkpoint.pt"
+    state = torch.load(checkpoint, map_location="cpu", weights_only=False)
+    state["config"]["device"] = "cuda:7"  # as a GPU machine saved it
+    state["config"]["algo"]["collector_workers"] = 2
+    torch.save(state, checkpoint)
+    here = ("device=cpu", "algo.collector_workers=1", "budget.total_frames=1024")
+    args = (f"resume={checkpoint}", *here, "logger=none", "hydra.run.dir=second")
+    assert run_in_process(monkeypatch, tmp_path, "train", *args) == 0, capsys.readouterr().err
+    resumed = torch.load(tmp_path / "second" / "checkpoint.pt", weights_only=False)
+    assert resumed["counters"]["frames"] == 1024 and resumed["config"]["device"] == "cpu"
+    capsys.readouterr()

@@ -49,7 +49,8 @@ from usv_rl.saved_config import read_saved_config
 from usv_rl.tracking import LoggerConfig, find_checkpoint
 
 CONF_DIR = Path(__file__).resolve().parent / "conf"  # a link to the checkout's conf/
-RESUME_SAFE = ("budget", "logger")  # config nodes a resume may change
+# what a resume may change: how long, how logged, and where and how it runs
+RESUME_SAFE = ("budget", "logger", "device", "algo.collector_workers", "algo.compile", "algo.amp")
 
 
 @dataclass
@@ -223,7 +224,7 @@ def _group_keys(override: Any) -> list[str]:
 
 def resume_config(cfg: DictConfig, overrides: Sequence[str]) -> tuple[DictConfig, list[str]]:
     """The config to resume ``cfg.resume`` with: the checkpoint's own, with the given overrides
-    on top where they are safe to change (``RESUME_SAFE``: how long, how logged). An override
+    on top where they are safe to change (``RESUME_SAFE``: how long, how logged, where). An override
     that would change the problem or the network (map, reward, env, algo, seed) is refused;
     one that repeats the checkpoint's own value is fine."""
     given = [arg for arg in overrides if arg.split("=", 1)[0].lstrip("+~") != "resume"]
@@ -231,7 +232,7 @@ def resume_config(cfg: DictConfig, overrides: Sequence[str]) -> tuple[DictConfig
     before = read_saved_config(load_checkpoint(path)["config"])
     resumed, touched = _apply(before, given, "config")
     for arg, key in touched:
-        if key.split(".")[0] in RESUME_SAFE:
+        if any(key == safe or key.startswith(safe + ".") for safe in RESUME_SAFE):
             continue
         if OmegaConf.select(resumed, key) != OmegaConf.select(before, key):
             raise UsvConfigError(

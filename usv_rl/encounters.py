@@ -15,12 +15,16 @@ Classification, from the own ship's point of view (``EncounterConfig`` holds the
   ``abaft_beam_deg`` abaft our beam;
 * ``crossing_give_way`` (rule 15): otherwise, the target on our starboard side;
 * ``crossing_stand_on`` (rules 15 and 17): otherwise, the target on our port side.
+
+This is the classification by bearings and courses alone, as the rules define the situations;
+whether a situation is an encounter at all (the ships close, TCPA > 0, DCPA small) is the
+question :func:`closest_approach` answers, so two ships moving apart still get a class here.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from enum import IntEnum
 
 import torch
@@ -157,7 +161,7 @@ class PlacementConfig:
     """How a case is scaled onto a map (cells): where the ships would all meet, and how far
     the own ship starts from there."""
 
-    collision_point_cells: list[float] = field(default_factory=lambda: [160.0, 160.0])
+    collision_point_cells: list[float] = ranged(factory=lambda: [160.0, 160.0], ge=0)
     own_distance_cells: float = ranged(120.0, gt=0)  # 600 m on the paper's 5 m cells
 
     def __post_init__(self) -> None:

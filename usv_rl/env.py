@@ -493,7 +493,8 @@ def worker_env_factories(
     """``workers`` picklable factories of ``batch_size / workers`` boats each, for collector
     processes: together they start as one env of ``batch_size`` boats does (worker ``k``'s
     boat ``j`` sails boat ``k * batch_size / workers + j``'s map), worker ``k`` seeded
-    ``seed + k`` (default ``cfg.seed + k``)."""
+    ``seed * workers + k`` (default seed ``cfg.seed``), so that the runs of a seed sweep never
+    share a worker's random stream."""
     if batch_size % workers:
         raise UsvConfigError(f"algo.collector_workers: {workers} does not divide {batch_size}")
     boats = batch_size // workers
@@ -505,6 +506,8 @@ def worker_env_factories(
         shift = (k * boats) % len(maps)
         rotated = maps[shift:] + maps[:shift]
         factories.append(
-            functools.partial(make_env, plain, batch_size=boats, seed=first + k, maps=rotated)
+            functools.partial(
+                make_env, plain, batch_size=boats, seed=first * workers + k, maps=rotated
+            )
         )
     return factories

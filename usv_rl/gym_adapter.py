@@ -36,7 +36,7 @@ class USVGymEnv(gym.Env):
     ) -> None:
         self.cfg = compose(list(overrides)) if cfg is None else cfg
         torch.set_num_threads(1)
-        self.env = make_env(self.cfg, batch_size=1)
+        self.env = make_env(self.cfg, batch_size=1, device="cpu")  # gymnasium speaks numpy
         self.render_mode = render_mode
         obs_size = self.env.observation_spec["observation"].shape[-1]
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (obs_size,), np.float32)

@@ -58,19 +58,20 @@ def set_info(cfg: Any) -> tuple[dict[str, Any], dict[str, float | None]]:
 
 
 def figure_cfg(cfg: Any) -> Any:
-    """``cfg`` without start jitter, on a fixed map: the Figure-4 rollouts."""
+    """``cfg`` without start jitter, on a fixed map, on the CPU (a table may be drawn where
+    its runs' GPU is not): the Figure-4 rollouts."""
     still = {"start_jitter_cells": 0.0, "start_heading_jitter_deg": 0.0}
-    return OmegaConf.merge(cfg, {"env": still, "map": {"resample": "fixed"}})
+    return OmegaConf.merge(cfg, {"env": still, "map": {"resample": "fixed"}, "device": "cpu"})
 
 
 def greedy_paths(cfg: Any, checkpoint: Path) -> dict[str, list[list[float]]]:
     """The trained agent's greedy path (cells) on the first map of every evaluation set."""
     first_maps = {name: map_from_dict(data) for name, data in set_info(cfg)[0].items()}
     some_map = list(first_maps.values())[:1]  # the agent's env needs no whole random pool
-    agent = make_agent(cfg.algo, make_env(cfg, cfg.algo.num_envs, seed=cfg.seed, maps=some_map))
+    still = figure_cfg(cfg)
+    agent = make_agent(cfg.algo, make_env(still, cfg.algo.num_envs, seed=cfg.seed, maps=some_map))
     state = load_checkpoint(checkpoint)
     restore_evaluated_policy(agent, state, checkpoint, cfg.budget.keep_best)
-    still = figure_cfg(cfg)
     paths = {}
     for name, m in first_maps.items():
         env = make_env(still, batch_size=1, maps=[m], seed=cfg.seed)

@@ -647,7 +647,9 @@ def find_checkpoint(resume: str, cfg: LoggerConfig | DictConfig) -> Path:
     path = checkpoint_path_of_run(cfg, str(resume))
     if path is not None and Path(path).is_file():
         return Path(path)
-    fetched = fetch_checkpoint_artifact(cfg, str(resume))
+    fetched = None
+    if logger_config(cfg).backend == Backend.mlflow:
+        fetched = fetch_checkpoint_artifact(cfg, str(resume))
     if fetched is None:
         raise UsvConfigError(f"resume: no checkpoint found for MLflow run {str(resume)!r}")
     return fetched
@@ -656,10 +658,8 @@ def find_checkpoint(resume: str, cfg: LoggerConfig | DictConfig) -> Path:
 def fetch_checkpoint_artifact(cfg: LoggerConfig | DictConfig, run_id: str) -> Path | None:
     """Download run ``run_id``'s ``checkpoint.pt`` artifact into a new temporary folder; None
     when the run or the artifact is not in the store."""
-    if logger_config(cfg).backend != Backend.mlflow:
-        return None
     mlflow = _import_mlflow()
-    folder = tempfile.mkdtemp(prefix="usv-rl-resume-")
+    folder = tempfile.mkdtemp(prefix="usv-rl-checkpoint-")
     try:
         path = _client(resolve_tracking_uri(cfg)).download_artifacts(
             run_id, CHECKPOINT_NAME, folder

@@ -222,6 +222,7 @@ def train(cfg: Any, run_dir: str | Path, overrides: Sequence[str] = ()) -> Train
         raise
     finally:
         run.bar.close()
+        run.collector.shutdown(raise_on_error=False)  # collector processes too, on any exit
         for sig, handler in previous.items():
             signal.signal(sig, handler)
         run.release(status)
@@ -459,8 +460,8 @@ def finish(run: Run) -> TrainResult:
         save_png(rewards, run_dir / "reward_curve.png"),
         save_png(steps, run_dir / "cumulative_steps.png"),
     ]
-    for path in (run.checkpoint_path, eval_path, *pictures, *run_dir.glob("trajectories*.png")):
-        run.logger.log_artifact(path)
+    for path in (eval_path, *pictures, *run_dir.glob("trajectories*.png")):  # run.save: the
+        run.logger.log_artifact(path)  # checkpoint
     final = {
         f"eval/{set_name}/{key}": value
         for set_name, record in records.items()

@@ -199,7 +199,14 @@ def make_collector(
     if worker_envs is None or len(worker_envs) != cfg.collector_workers:
         given = 0 if worker_envs is None else len(worker_envs)
         raise ValueError(f"collector_workers={cfg.collector_workers} but {given} env factories")
-    return MultiSyncCollector(list(worker_envs), policy, cat_results=0, use_buffers=True, **shared)
+    return MultiSyncCollector(
+        list(worker_envs),
+        policy,
+        cat_results=0,
+        use_buffers=True,
+        num_threads=torch.get_num_threads(),  # the learner keeps its budget.threads
+        **shared,
+    )
 
 
 class CollectingAgent:
