@@ -147,19 +147,6 @@ def test_bad_flow_range_from_the_command_line_is_one_line():
         compose(["+experiment=disturbed_drawn", "env.fossen.current_speed_mps_range=[0.5,0.1]"])
 
 
-@pytest.mark.parametrize(
-    ("overrides", "switch"),
-    [
-        (["env=fossen3dof", "env.fossen.wind_speed_mps_range=[0,8]"], "disturbances"),
-        (["+experiment=disturbed_drawn", "env.fossen.current=false"], "current"),
-        (["+experiment=disturbed_drawn", "env.fossen.wind=false"], "wind"),
-    ],
-)
-def test_a_flow_range_that_nothing_would_draw_from_is_refused(overrides, switch):
-    with pytest.raises(UsvConfigError, match=rf"is set but env.fossen.{switch} is false$"):
-        compose(overrides)
-
-
 def test_figures_draw_the_fixed_current_and_wind_as_arrows():
     from matplotlib.quiver import Quiver
 

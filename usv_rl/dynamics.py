@@ -173,11 +173,6 @@ class Fossen3DOFParams:
                 raise UsvConfigError(f"{where}.{name}: {bounds!r} must be [low, high]")
             if bounds[0] > bounds[1]:
                 raise UsvConfigError(f"{where}.{name}: {list(bounds)} must have low <= high")
-            switch = "disturbances" if not self.disturbances else name.split("_")[0]
-            if not getattr(self, switch):  # a range nothing would draw from
-                raise UsvConfigError(
-                    f"{where}.{name}: {list(bounds)} is set but {where}.{switch} is false"
-                )
         det = self.m22 * self.m33 - self.m23 * self.m32
         if not det > 0.0:
             raise UsvConfigError(f"{where}.m22*m33-m23*m32: {det!r} must be > 0 (singular M)")
