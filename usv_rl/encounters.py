@@ -81,11 +81,7 @@ def classify(
     bearing = relative_bearing_rad(own_position, own_course_rad, target_position)
     our_bearing_from_target = relative_bearing_rad(target_position, target_course_rad, own_position)
     reciprocal = wrap_rad(target_course_rad - own_course_rad - math.pi)
-    code = torch.where(
-        bearing > 0,
-        torch.full_like(bearing, Encounter.crossing_stand_on, dtype=torch.int64),
-        torch.full_like(bearing, Encounter.crossing_give_way, dtype=torch.int64),
-    )
+    code = torch.where(bearing > 0, Encounter.crossing_stand_on, Encounter.crossing_give_way)
     code = torch.where(bearing.abs() > abaft, Encounter.overtaken, code)
     code = torch.where(our_bearing_from_target.abs() > abaft, Encounter.overtaking, code)
     is_head_on = (bearing.abs() <= head_on) & (reciprocal.abs() <= head_on)

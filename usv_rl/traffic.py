@@ -44,6 +44,10 @@ def ranges_to_ships(
     ``b = (o - c) . d`` and ``q = |o - c|^2 - r^2``: the nearer root ``-b - sqrt(b^2 - q)``
     when it is real and not behind the origin.
     """
+    if centers.shape[1] == 0:  # no ships at all
+        return torch.full(
+            (origin.shape[0], n_rays), max_range, dtype=origin.dtype, device=origin.device
+        )
     direction = beam_directions(heading_rad, n_rays)  # [N, R, 2]
     offset = origin[:, None, :] - centers  # [N, S, 2]
     b = torch.einsum("nrk,nsk->nrs", direction, offset)  # [N, R, S]
@@ -51,12 +55,9 @@ def ranges_to_ships(
     discriminant = b * b - q[:, None, :]
     nearer = -b - torch.sqrt(discriminant.clamp_min(0.0))
     hit = (discriminant >= 0) & (nearer >= 0) & mask[:, None, :]
-    far = torch.full_like(nearer, max_range)
-    t = torch.where(hit, nearer, far)
+    t = torch.where(hit, nearer, max_range)
     inside = (q <= 0) & mask  # [N, S]
-    t = torch.where(inside[:, None, :], torch.zeros_like(t), t)
-    if t.shape[-1] == 0:
-        return torch.full(b.shape[:2], max_range, dtype=origin.dtype, device=origin.device)
+    t = torch.where(inside[:, None, :], 0.0, t)
     return t.min(dim=-1).values.clamp_max(max_range)
 
 
