@@ -8,6 +8,7 @@ defaults:
   - algo: ddpg
   - logger: mlflow
   - budget: default
+  - traffic: none
   - override hydra/job_logging: stdout  # no empty <app>.log in the run folder
   - _self_
 

@@ -20,11 +20,12 @@ from usv_rl.map_config import map_pool
 
 CONF = Path(__file__).resolve().parent.parent / "conf"
 APPS = ("config", "evaluate", "plan", "table4")
-GLOBAL_GROUPS = ("experiment", "preset")  # `# @package _global_` options
+GLOBAL_GROUPS = ("experiment", "preset", "scenario")  # `# @package _global_` options
 GROUPS = sorted(p.name for p in CONF.iterdir() if p.is_dir() and p.name not in GLOBAL_GROUPS)
 OPTIONS = [(group, p.stem) for group in GROUPS for p in sorted((CONF / group).glob("*.yaml"))]
 EXPERIMENTS = sorted(p.stem for p in (CONF / "experiment").glob("*.yaml"))
 PRESETS = sorted(p.stem for p in (CONF / "preset").glob("*.yaml"))
+SCENARIOS = sorted(p.stem for p in (CONF / "scenario").glob("*.yaml"))
 APP_OF_GROUP = {"planner": "plan", "preset": "table4"}  # groups only those apps compose
 SMALL = ["algo.num_envs=2", "map.pool_size=4"]  # enough to build env and agent quickly
 NODE_TYPES = typing.get_type_hints(Table4Config)  # map -> MapConfig, ..., planner -> ...
@@ -113,7 +114,9 @@ def test_schemas_hold_every_default_and_group_options_only_what_differs():
 
 @pytest.mark.parametrize(
     ("group", "name"),
-    [("experiment", e) for e in EXPERIMENTS] + [("preset", p) for p in PRESETS],
+    [("experiment", e) for e in EXPERIMENTS]
+    + [("preset", p) for p in PRESETS]
+    + [("scenario", s) for s in SCENARIOS],
 )
 def test_global_options_state_only_what_they_change(group, name):
     """Every value an experiment or preset sets differs from the config it is applied to."""
@@ -133,7 +136,7 @@ def test_the_default_of_each_field_is_the_schema_default():
     """The dataclasses code and tests build directly are what usv-train composes (the map but
     for the paper map's own geometry)."""
     cfg = OmegaConf.to_object(compose([]))
-    for group in ("env", "reward", "logger", "budget"):
+    for group in ("env", "reward", "logger", "budget", "traffic"):
         assert getattr(cfg, group) == NODE_TYPES[group](), group
     _, paper = raw(CONF / "map" / "paper.yaml")
     assert cfg.map == dataclasses.replace(NODE_TYPES["map"](), **paper)
@@ -152,7 +155,11 @@ def test_no_schema_field_lacks_a_default_but_the_app_nodes():
 # ------------------------------------------------------------------------------ experiments
 def test_experiment_folder_is_not_empty_and_every_file_is_global():
     assert set(CLAIMS) <= set(EXPERIMENTS)
-    for group, names in (("experiment", EXPERIMENTS), ("preset", PRESETS)):
+    for group, names in (
+        ("experiment", EXPERIMENTS),
+        ("preset", PRESETS),
+        ("scenario", SCENARIOS),
+    ):
         for name in names:
             first = (CONF / group / f"{name}.yaml").read_text().splitlines()[0]
             assert first.strip() == "# @package _global_", name

@@ -8,7 +8,12 @@ import math
 import pytest
 import torch
 
-from usv_rl.traffic import advance, beam_directions, hits_ship, ranges_to_ships
+from usv_rl.traffic import advance, beam_directions, beam_ship_hits, hits_ship
+
+
+def ranges_to_ships(*args):
+    return beam_ship_hits(*args)[0]
+
 
 MAX_RANGE = 60.0
 

@@ -47,6 +47,7 @@ from usv_rl.report import PAPER_METHODS, Method
 from usv_rl.rewards import RewardConfig
 from usv_rl.saved_config import read_saved_config
 from usv_rl.tracking import LoggerConfig, find_checkpoint
+from usv_rl.traffic import TrafficConfig
 
 CONF_DIR = Path(__file__).resolve().parent / "conf"  # a link to the checkout's conf/
 # what a resume may change: how long, how logged, and where and how it runs
@@ -63,6 +64,7 @@ class Config:
     logger: LoggerConfig = MISSING
     algo: Any = MISSING  # DDPGConfig, A2CConfig, ...: the algo option's own schema
     budget: BudgetConfig = MISSING
+    traffic: TrafficConfig = MISSING  # target ships: none, imazu, random
     seed: int = ranged(0, ge=0, le=2**32 - 1)
     device: str = "cpu"  # cpu, cuda, cuda:N or mps: env, collector, replay and networks
     resume: str | None = None  # checkpoint file, run folder or MLflow run id to continue

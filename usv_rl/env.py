@@ -23,6 +23,7 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Binary, Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import Compose, EnvBase, InitTracker, RewardSum, StepCounter, TransformedEnv
 
+from usv_rl.colreg import in_domain
 from usv_rl.dynamics import (
     Fossen3DOFParams,
     Integrator,
@@ -42,6 +43,18 @@ from usv_rl.map_config import Resample, map_pool
 from usv_rl.maps import Map, stack_obstacles
 from usv_rl.rewards import REWARD_TERMS, RewardConfig
 from usv_rl.step import make_step_functions
+from usv_rl.traffic import (
+    Ships,
+    TrafficConfig,
+    TrafficMode,
+    advance,
+    beam_radial_speeds,
+    beam_ship_hits,
+    give_way_turns,
+    imazu_ships,
+    nearest_ships,
+    random_ships,
+)
 from usv_rl.transforms import ObservationComponent, USVObservation
 
 # Steering commands of the paper's discrete action set (section 3.1), as fractions of 30 deg.
@@ -131,6 +144,7 @@ class USVEnv(EnvBase):
         resample: Resample = Resample.fixed,
         device: str | torch.device = "cpu",
         seed: int | None = None,
+        traffic_cfg: TrafficConfig | None = None,
     ) -> None:
         super().__init__(device=device, batch_size=torch.Size([batch_size]))
         if not maps:
@@ -144,6 +158,7 @@ class USVEnv(EnvBase):
         self.maps = list(maps)
         self.env_cfg = env_cfg
         self.reward_cfg = reward_cfg
+        self.traffic_cfg = TrafficConfig() if traffic_cfg is None else traffic_cfg
         self.resample = resample
         self.n_boats = batch_size
         (width, height), self.cell_size_m = next(iter(sizes))
@@ -186,6 +201,24 @@ class USVEnv(EnvBase):
         self._reached = torch.zeros(n, dtype=torch.bool, device=self.device)
         self._invalid_actions = torch.zeros(n, dtype=torch.int64, device=self.device)
         self._turn_direction = torch.zeros(n, **f32)  # sign of the last step's turn, 0 if none
+        # Target ships (traffic.mode != none): drawn at each reset, see _reset_ships.
+        self.own_speed_cells = (  # the own ship's full speed, cells per step
+            env_cfg.kinematic.step_cells
+            if env_cfg.dynamics == Dynamics.kinematic
+            else env_cfg.fossen.u_max_mps * env_cfg.fossen.dt_s / self.cell_size_m
+        )
+        s_ships = self.traffic_cfg.n_ships if self.traffic_cfg.enabled else 0
+        self._ships = Ships(
+            torch.zeros(n, s_ships, 2, **f32),
+            torch.zeros(n, s_ships, **f32),
+            torch.zeros(n, s_ships, **f32),
+            torch.zeros(n, s_ships, dtype=torch.bool, device=self.device),
+        )
+        self._ship_turned = torch.zeros(n, s_ships, dtype=torch.bool, device=self.device)
+        self._separation_min = torch.full((n, s_ships), torch.inf, **f32)
+        self._domain_steps = torch.zeros(n, s_ships, dtype=torch.int64, device=self.device)
+        self._vessel_collisions = torch.zeros(n, dtype=torch.int64, device=self.device)
+        self._beam_speed = torch.zeros(n, env_cfg.n_rays, **f32)
 
         self._outcome, self._kinematic_outcome, self._sense = make_step_functions(
             reward_cfg=reward_cfg,
@@ -197,6 +230,7 @@ class USVEnv(EnvBase):
             max_range_cells=env_cfg.max_range_cells,
             size_cells=self.map_size_cells,
             cell_size_m=self.cell_size_m,
+            ship_radius_cells=self.traffic_cfg.radius_cells,
         )
         if env_cfg.compiled_step:
             self._outcome = torch.compile(self._outcome, dynamic=False)
@@ -233,6 +267,22 @@ class USVEnv(EnvBase):
             shape=(n,),
             device=self.device,
         )
+        if self.traffic_cfg.enabled:
+            s, k = self.traffic_cfg.n_ships, self.traffic_cfg.nearest_ships
+            self.observation_spec.update(
+                {
+                    "ship_position": Unbounded(shape=(n, s, 2), **f32),
+                    "ship_course": Unbounded(shape=(n, s), **f32),
+                    "ship_speed": Unbounded(shape=(n, s), **f32),
+                    "ship_mask": Binary(n=s, shape=(n, s), dtype=torch.bool, device=self.device),
+                    "separation_min": Unbounded(shape=(n, s), **f32),
+                    "domain_steps": Unbounded(shape=(n, s), **i64),
+                    "vessel_collisions": Unbounded(shape=(n,), **i64),
+                    "beam_speed": Unbounded(shape=(n, n_rays), **f32),
+                    "nearest_ships": Unbounded(shape=(n, k, 6), **f32),
+                    "nearest_mask": Binary(n=k, shape=(n, k), dtype=torch.bool, device=self.device),
+                }
+            )
         if self.env_cfg.action_space == ActionSpace.discrete5:
             self.action_spec = Categorical(
                 n=len(DISCRETE5_STEER), shape=(n,), dtype=torch.int64, device=self.device
@@ -285,7 +335,37 @@ class USVEnv(EnvBase):
             "invalid_actions": self._invalid_actions.clone(),
             "turn_direction": self._turn_direction.clone(),
             "reward_terms": terms,
+            **(self._traffic_observation() if self.traffic_cfg.enabled else {}),
         }
+
+    def _traffic_observation(self) -> dict[str, torch.Tensor]:
+        ships = self._ships
+        listed, present = nearest_ships(
+            self._position,
+            self._heading,
+            self._own_velocity(),
+            ships,
+            self.traffic_cfg.nearest_ships,
+            self.traffic_cfg.risk_horizon_steps,
+        )
+        return {
+            "ship_position": ships.position.clone(),
+            "ship_course": ships.course_rad.clone(),
+            "ship_speed": ships.speed.clone(),
+            "ship_mask": ships.mask.clone(),
+            "separation_min": self._separation_min.clone(),
+            "domain_steps": self._domain_steps.clone(),
+            "vessel_collisions": self._vessel_collisions.clone(),
+            "beam_speed": self._beam_speed.clone(),
+            "nearest_ships": listed,
+            "nearest_mask": present,
+        }
+
+    def _own_velocity(self) -> torch.Tensor:
+        """The own ship's velocity [N, 2] (cells per step) as the target ships' rules read it:
+        full speed along the course over ground."""
+        course = self._course()
+        return self.own_speed_cells * torch.stack([course.cos(), course.sin()], dim=-1)
 
     def _course(self) -> torch.Tensor:
         """Course over ground [N] (radians): the direction of the ground velocity R(psi) (u, v)
@@ -387,11 +467,103 @@ class USVEnv(EnvBase):
             ranges = self._ranges_now.index_copy(0, index, fresh)
         else:
             ranges = self._ranges(*self._xy, ray_lines(self._heading, self.env_cfg.n_rays))
-        self._ranges_now = ranges
+        self._ranges_now = ranges  # the rectangles' ranges: the ships' are added on each call
+        if self.traffic_cfg.enabled:
+            self._reset_ships(reset)
+            ranges = self._with_ships(ranges)
         out = TensorDict(self._observation(terms, ranges), batch_size=[n], device=self.device)
         done = torch.zeros(n, 1, dtype=torch.bool, device=self.device)
         out.update({"done": done, "terminated": done.clone(), "truncated": done.clone()})
         return out
+
+    def _reset_ships(self, reset: torch.Tensor) -> None:
+        """Fresh target ships for the boats of ``reset`` [N], laid out from their starts."""
+        cfg = self.traffic_cfg
+        if cfg.mode == TrafficMode.imazu:
+            fresh = imazu_ships(
+                cfg.case,
+                self._position,
+                self._heading,
+                self.own_speed_cells,
+                cfg.n_ships,
+                cfg.own_distance_cells,
+            )
+        else:
+            fresh, _ = random_ships(
+                cfg, self._position, self._heading, self.own_speed_cells, self.rng
+            )
+        row = reset[:, None]
+        old = self._ships
+        self._ships = Ships(
+            torch.where(row[..., None], fresh.position.to(torch.float32), old.position),
+            torch.where(row, fresh.course_rad.to(torch.float32), old.course_rad),
+            torch.where(row, fresh.speed.to(torch.float32), old.speed),
+            torch.where(row, fresh.mask, old.mask),
+        )
+        self._ship_turned = self._ship_turned & ~row
+        self._separation_min = torch.where(row, torch.inf, self._separation_min)
+        self._domain_steps = torch.where(row, 0, self._domain_steps)
+        self._vessel_collisions = torch.where(reset, 0, self._vessel_collisions)
+        self._separation_min = torch.where(
+            self._ships.mask,
+            torch.minimum(self._separation_min, self._distances_now()),
+            torch.inf,
+        )
+
+    def _distances_now(self) -> torch.Tensor:
+        """Distance [N, S] from each boat to each of its target ships."""
+        return torch.linalg.vector_norm(self._ships.position - self._position[:, None], dim=-1)
+
+    def _with_ships(self, ranges: torch.Tensor) -> torch.Tensor:
+        """The rectangles' ``ranges`` [N, R] with the target ships in them; sets the radial
+        speed of what each beam hit."""
+        ships = self._ships
+        to_ships, index = beam_ship_hits(
+            self._position,
+            self._heading,
+            ships.position,
+            self.traffic_cfg.radius_cells,
+            ships.mask,
+            self.env_cfg.n_rays,
+            self.env_cfg.max_range_cells,
+        )
+        nearer = to_ships < ranges
+        index = torch.where(nearer, index, -1)
+        self._beam_speed = beam_radial_speeds(
+            self._heading, ships.velocity(), index, self.env_cfg.n_rays
+        )
+        return torch.minimum(ranges, to_ships)
+
+    def _move_ships(self) -> tuple[torch.Tensor, torch.Tensor] | tuple[None, None]:
+        """Advance the target ships one step (turning first those that give way); their
+        positions before and after, or (None, None) without traffic."""
+        if not self.traffic_cfg.enabled:
+            return None, None
+        ships = self._ships
+        if self.traffic_cfg.give_way.enabled:
+            ships.course_rad, self._ship_turned = give_way_turns(
+                ships, self._ship_turned, self._position, self._own_velocity(), self.traffic_cfg
+            )
+        before = ships.position
+        after = torch.where(
+            ships.mask[..., None], advance(before, ships.course_rad, ships.speed), before
+        )
+        ships.position = after
+        return before, after
+
+    def _score_ships(self, separation: torch.Tensor, ship_hit: torch.Tensor) -> None:
+        """Episode counters of the traffic: least separation, ship-domain steps, vessel
+        collisions."""
+        self._separation_min = torch.minimum(self._separation_min, separation)
+        n, s = self._ships.mask.shape
+        inside = in_domain(
+            self._position[:, None, :].expand(n, s, 2).reshape(-1, 2),
+            self._heading[:, None].expand(n, s).reshape(-1),
+            self._ships.position.reshape(-1, 2),
+            self.traffic_cfg.domain,
+        ).reshape(n, s)
+        self._domain_steps = self._domain_steps + (inside & self._ships.mask).long()
+        self._vessel_collisions = self._vessel_collisions + ship_hit.long()
 
     # ------------------------------------------------------------------ step
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
@@ -399,10 +571,13 @@ class USVEnv(EnvBase):
         steer, speed, invalid = self._steer_speed(tensordict["action"])
         self._invalid_actions = self._invalid_actions + invalid.long()
         x0, y0 = self._xy
+        ship0, ship1 = self._move_ships()
         rest = (
             self._goal, self._sides, self._padding, self._turn_direction,
             self._path_length_m, self._turns, self._collisions, self._reached,
         )  # fmt: skip
+        if ship0 is not None:
+            rest = (*rest, ship0, ship1, self._ships.mask)
         if cfg.dynamics == Dynamics.kinematic:
             new = self._kinematic_outcome(x0, y0, self._heading, steer, speed, *rest)
         else:
@@ -424,6 +599,9 @@ class USVEnv(EnvBase):
         self._path_length_m, self._turns = new["path_length_m"], new["turns"]
         self._collisions, self._reached = new["collisions"], new["reached_goal"]
         ranges = self._ranges_now = self._ranges(new["x"], new["y"], new["lines"])
+        if ship0 is not None:
+            self._score_ships(new["separation"], new["ship_hit"])
+            ranges = self._with_ships(ranges)
 
         n = self.n_boats
         out = TensorDict(
@@ -462,6 +640,14 @@ def make_env(
     """
     env_cfg = as_schema(cfg.env, EnvConfig, "env")
     reward_cfg = as_schema(cfg.reward, RewardConfig, "reward")
+    # a config saved before traffic existed has none
+    traffic_cfg = as_schema(cfg.traffic, TrafficConfig, "traffic") if "traffic" in cfg else None
+    ship_parts = {"beam_speed", "nearest_ships"} & set(env_cfg.observation)
+    if ship_parts and (traffic_cfg is None or not traffic_cfg.enabled):
+        raise UsvConfigError(
+            f"env.observation: {sorted(ship_parts)} need target ships (traffic=random or"
+            " +scenario=imazu_NN), but traffic.mode is none"
+        )
     if maps is None:
         maps = map_pool(cfg.map, cfg.map.pool_size, cfg.map.seed)
     base = USVEnv(
@@ -472,6 +658,7 @@ def make_env(
         resample=cfg.map.resample,
         device=cfg.device if device is None else device,
         seed=cfg.seed if seed is None else seed,
+        traffic_cfg=traffic_cfg,
     )
     observation = USVObservation(
         base.map_size_cells,
@@ -480,6 +667,8 @@ def make_env(
         components=env_cfg.observation,
         velocity_scale_mps=env_cfg.fossen.u_max_mps,
         compiled=env_cfg.compiled_step,
+        ship_speed_scale_cells=base.own_speed_cells,
+        nearest_ships=base.traffic_cfg.nearest_ships,
     )
     transforms = Compose(
         observation, StepCounter(max_steps=env_cfg.max_steps), InitTracker(), RewardSum()

@@ -24,6 +24,7 @@ from usv_rl.map_config import MapConfig
 from usv_rl.planners.sailing import PlannerConfig
 from usv_rl.rewards import RewardConfig
 from usv_rl.tracking import LoggerConfig
+from usv_rl.traffic import TrafficConfig
 
 NODES = {
     "map": MapConfig,
@@ -32,6 +33,7 @@ NODES = {
     "logger": LoggerConfig,
     "budget": BudgetConfig,
     "planner": PlannerConfig,
+    "traffic": TrafficConfig,
 }
 
 

@@ -20,6 +20,7 @@ from usv_rl.geometry import (
     segment_point_distance,
 )
 from usv_rl.rewards import RewardConfig, reward_terms
+from usv_rl.traffic import step_distances
 
 
 def make_step_functions(
@@ -33,14 +34,20 @@ def make_step_functions(
     max_range_cells: float,
     size_cells: Sequence[int],
     cell_size_m: float,
+    ship_radius_cells: float = 0.0,
 ) -> tuple[Callable, Callable, Callable]:
     """The pure-tensor parts of a step, as closures over the settings.
 
     ``block_on_collision``: a colliding move is undone (the paper); else the episode ends.
+    Hitting a target ship (a disc of ``ship_radius_cells``) always ends the episode.
 
     ``outcome`` takes a move already made (the 3-DOF model) and finds collision, goal, reward
     terms, turns, the updated episode counters and the new heading's ray lines;
-    ``kinematic_outcome`` makes the paper's kinematic move first, then does the same; ``sense``
+    ``kinematic_outcome`` makes the paper's kinematic move first, then does the same. With
+    target ships (their positions before and after the step ``ship0``, ``ship1`` [N, S, 2] and
+    ``ship_mask`` [N, S]), both also find each ship's least distance during the step
+    (``separation`` [N, S], inf for padding) and whether the boat hit one (``ship_hit``).
+    ``sense``
     casts the rays from the final positions (the eager blocked kernel, or compiled with a
     fallback to it). Positions come as separate x and y rows [N] (contiguous), rectangles as
     :func:`usv_rl.geometry.rects_by_side` sides, so that they compile (``env.compiled_step``)
@@ -54,13 +61,20 @@ def make_step_functions(
     step_cells = float(kinematic_params.step_cells)
 
     def outcome(x0, y0, x1, y1, new_heading, heading_change, travelled_m, goal, sides, padding,
-                last_turn_direction, path_length_m, turns, collisions, reached_goal):  # fmt: skip
+                last_turn_direction, path_length_m, turns, collisions, reached_goal,
+                ship0=None, ship1=None, ship_mask=None):  # fmt: skip
         outside = (x1 < 0) | (y1 < 0) | (x1 > width) | (y1 > height)
         collided = outside | segment_hits_sides(x0, y0, x1, y1, sides, padding)
         if block_on_collision:  # the move is undone; the heading change stays
             x1, y1 = torch.where(collided, x0, x1), torch.where(collided, y0, y1)
             travelled_m = torch.where(collided, torch.zeros_like(travelled_m), travelled_m)
         position, new_position = torch.stack((x0, y0), -1), torch.stack((x1, y1), -1)
+        separation, ship_hit = None, torch.zeros_like(collided)
+        if ship0 is not None:
+            separation = step_distances(position, new_position, ship0, ship1)
+            separation = torch.where(ship_mask, separation, torch.inf)
+            ship_hit = (separation <= ship_radius_cells).any(dim=-1)
+            collided = collided | ship_hit
         reached = (
             segment_point_distance(position, new_position, goal) <= goal_radius_cells
         ) & ~collided
@@ -82,8 +96,10 @@ def make_step_functions(
             new_turn=new_turn,
             step_cells=step_cells,
         )
-        terminated = reached if block_on_collision else reached | collided
+        terminated = (reached | ship_hit) if block_on_collision else reached | collided
         return {
+            "separation": separation,
+            "ship_hit": ship_hit,
             "x": x1,
             "y": y1,
             "heading": new_heading,

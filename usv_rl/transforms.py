@@ -19,6 +19,13 @@ Config-only variants may add ``distance_to_goal`` (1: distance / map diagonal),
 the bearing to the goal; the heading's error in the kinematic model) and ``turn_direction``
 (1: the sign of the last step's heading change if it was a turning step, else 0; what the
 ``turn_start`` reward term depends on).
+
+With target ships (``traffic.mode`` not ``none``) two more: ``beam_speed`` (n_rays: per beam,
+the speed along the beam of the ship it hit, positive moving away, over the own ship's full
+speed; 0 for a rectangle or nothing, as gym-auv does) and ``nearest_ships`` (7 per listed ship,
+``traffic.nearest_ships`` of them sorted by collision risk: present flag, distance / max_range,
+cos and sin of its bearing from the bow, cos and sin of its course relative to our heading,
+its speed over ours; all 0 for an empty row).
 """
 
 from __future__ import annotations
@@ -34,6 +41,8 @@ from torchrl.envs.transforms import Transform
 from torchrl.envs.transforms.utils import _set_missing_tolerance
 
 RAW_KEYS = ("position", "heading", "goal", "ranges", "nu", "course", "turn_direction")
+TRAFFIC_KEYS = ("beam_speed", "nearest_ships", "nearest_mask")  # written with target ships only
+NEAREST_SHIP_SIZE = 7  # features per listed ship in the observation
 
 
 class ObservationComponent(StrEnum):
@@ -47,11 +56,22 @@ class ObservationComponent(StrEnum):
     velocity = "velocity"
     course_error = "course_error"
     turn_direction = "turn_direction"
+    beam_speed = "beam_speed"
+    nearest_ships = "nearest_ships"
 
 
-def observation_size(components: Sequence[ObservationComponent], n_rays: int) -> int:
+def observation_size(
+    components: Sequence[ObservationComponent], n_rays: int, nearest_ships: int = 0
+) -> int:
     """Length of the observation vector for a component layout."""
-    sizes = {"position": 2, "ranges": n_rays, "heading": 2, "velocity": 3}
+    sizes = {
+        "position": 2,
+        "ranges": n_rays,
+        "heading": 2,
+        "velocity": 3,
+        "beam_speed": n_rays,
+        "nearest_ships": NEAREST_SHIP_SIZE * nearest_ships,
+    }
     return sum(sizes.get(ObservationComponent(name), 1) for name in components)
 
 
@@ -73,11 +93,18 @@ class USVObservation(Transform):
         velocity_scale_mps: float,
         out_key: str = "observation",
         compiled: bool = False,
+        ship_speed_scale_cells: float = 1.0,
+        nearest_ships: int = 0,
     ) -> None:
-        super().__init__(in_keys=list(RAW_KEYS), out_keys=[out_key])
-        self.components = [ObservationComponent(name) for name in components]
+        components = [ObservationComponent(name) for name in components]
+        traffic = {"beam_speed", "nearest_ships"} & set(components)
+        in_keys = list(RAW_KEYS) + (list(TRAFFIC_KEYS) if traffic else [])
+        super().__init__(in_keys=in_keys, out_keys=[out_key])
+        self.components = components
         self.n_rays = n_rays
-        self.size = observation_size(self.components, n_rays)
+        self.nearest_ships = nearest_ships
+        self.ship_speed_scale_cells = float(ship_speed_scale_cells)
+        self.size = observation_size(self.components, n_rays, nearest_ships)
         width, height = map_size_cells
         self.register_buffer("map_size", torch.tensor([width, height], dtype=torch.float32))
         self.diagonal_cells = math.hypot(width, height)
@@ -90,8 +117,21 @@ class USVObservation(Transform):
         nu = td["nu"] if "velocity" in self.components else None
         turn = td["turn_direction"] if "turn_direction" in self.components else None
         course = td["course"] if "course_error" in self.components else None
+        beam_speed = td["beam_speed"] if "beam_speed" in self.components else None
+        listed = mask = None
+        if "nearest_ships" in self.components:
+            listed, mask = td["nearest_ships"], td["nearest_mask"]
         return self._compute(
-            td["position"], td["heading"], td["goal"], td["ranges"], nu, turn, course
+            td["position"],
+            td["heading"],
+            td["goal"],
+            td["ranges"],
+            nu,
+            turn,
+            course,
+            beam_speed,
+            listed,
+            mask,
         )
 
     def _vector(
@@ -103,6 +143,9 @@ class USVObservation(Transform):
         nu: torch.Tensor | None,
         turn_direction: torch.Tensor | None = None,
         course: torch.Tensor | None = None,
+        beam_speed: torch.Tensor | None = None,
+        listed: torch.Tensor | None = None,
+        listed_mask: torch.Tensor | None = None,
     ) -> torch.Tensor:
         """The observation [..., D] from the raw keys, as a pure function of tensors."""
         to_goal = goal - position
@@ -125,7 +168,35 @@ class USVObservation(Transform):
                 parts.append(_off_bearing(to_goal, course))
             elif name == "turn_direction":
                 parts.append(turn_direction[..., None])
+            elif name == "beam_speed":
+                parts.append(beam_speed / self.ship_speed_scale_cells)
+            elif name == "nearest_ships":
+                parts.append(self._ship_rows(listed, listed_mask))
         return torch.cat(parts, dim=-1).to(torch.float32)
+
+    def _ship_rows(self, listed: torch.Tensor, present: torch.Tensor) -> torch.Tensor:
+        """The ``nearest_ships`` part [..., 7 K] from the env's rows [..., K, 6] (distance,
+        bearing, relative course, speed, DCPA, TCPA) and their mask [..., K]."""
+        distance, bearing, course, speed = (
+            listed[..., 0],
+            listed[..., 1],
+            listed[..., 2],
+            listed[..., 3],
+        )
+        rows = torch.stack(
+            [
+                present.to(listed.dtype),
+                (distance / self.max_range_cells).clamp_max(1.0),
+                bearing.cos(),
+                bearing.sin(),
+                course.cos(),
+                course.sin(),
+                speed / self.ship_speed_scale_cells,
+            ],
+            dim=-1,
+        )
+        rows = torch.where(present[..., None], rows, 0.0)
+        return rows.flatten(-2)
 
     def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:
         next_tensordict.set(self.out_keys[0], self._features(next_tensordict))

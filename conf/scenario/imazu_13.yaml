@@ -1,0 +1,9 @@
+# @package _global_
+# Imazu case 13: 3 target ships (compass courses 180, 010, 045; own ship 000), on open water.
+#   usv-train +scenario=imazu_13    (encoding: docs/imazu.md)
+defaults:
+  - override /map: open_water
+
+traffic:
+  mode: imazu
+  case: 13

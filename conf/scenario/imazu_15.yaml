@@ -1,0 +1,9 @@
+# @package _global_
+# Imazu case 15: 3 target ships (compass courses 000 at 0.5x, 315, 270; own ship 000), on open water.
+#   usv-train +scenario=imazu_15    (encoding: docs/imazu.md)
+defaults:
+  - override /map: open_water
+
+traffic:
+  mode: imazu
+  case: 15

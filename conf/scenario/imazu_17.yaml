@@ -1,0 +1,9 @@
+# @package _global_
+# Imazu case 17: 3 target ships (compass courses 000 at 0.5x, 010, 315; own ship 000), on open water.
+#   usv-train +scenario=imazu_17    (encoding: docs/imazu.md)
+defaults:
+  - override /map: open_water
+
+traffic:
+  mode: imazu
+  case: 17

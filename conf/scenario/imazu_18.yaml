@@ -1,0 +1,9 @@
+# @package _global_
+# Imazu case 18: 3 target ships (compass courses 225, 345, 330; own ship 000), on open water.
+#   usv-train +scenario=imazu_18    (encoding: docs/imazu.md)
+defaults:
+  - override /map: open_water
+
+traffic:
+  mode: imazu
+  case: 18

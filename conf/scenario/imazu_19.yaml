@@ -1,0 +1,9 @@
+# @package _global_
+# Imazu case 19: 3 target ships (compass courses 015, 345, 225; own ship 000), on open water.
+#   usv-train +scenario=imazu_19    (encoding: docs/imazu.md)
+defaults:
+  - override /map: open_water
+
+traffic:
+  mode: imazu
+  case: 19

@@ -1,0 +1,4 @@
+# Random encounters drawn at every reset: 1 to n_ships target ships per boat, each head-on,
+# overtaken by us, crossing from starboard or crossing from port, placed so that unmanoeuvred
+# it would pass at dcpa_cells after tcpa_steps (ranges: traffic.random, usv_rl/traffic.py).
+mode: random
