@@ -143,3 +143,72 @@ def test_check_rank_puts_the_target_first_then_success_then_the_excess_over_the_
     assert ranked == [solved, few_turns, short_but_wiggly, unsolved_but_surer, nothing]
     assert check_rank(few_turns, budget)[2] == pytest.approx(-0.2)
     assert check_rank(short_but_wiggly, budget)[2] == pytest.approx(-1.0)
+
+
+# ------------------------------------------------------------------------------ traffic metrics
+def _head_on_episode(turn_at: int | None = None) -> dict:
+    """One hand-made episode: the own ship north from (0, 0) at 5 cells a step for 30 steps
+    (turning 40 deg to starboard for good at step ``turn_at``), a target south from (3, 300)."""
+    import math
+
+    steps = 30
+    heading = np.full(steps + 1, math.pi / 2)
+    if turn_at is not None:
+        heading[turn_at:] -= math.radians(40)
+    own = np.zeros((steps + 1, 2))
+    for t in range(1, steps + 1):
+        own[t] = own[t - 1] + 5 * np.array([math.cos(heading[t]), math.sin(heading[t])])
+    ship = np.stack([np.full(steps + 1, 3.0), 300.0 - 5 * np.arange(steps + 1)], -1)
+    distance = np.linalg.norm(ship - own, axis=-1)
+    return {
+        "trajectories": [own],
+        "heading_tracks": [heading],
+        "ship_position_tracks": [ship[:, None, :]],
+        "ship_course_tracks": [np.full((steps + 1, 1), -math.pi / 2)],
+        "ship_mask": np.array([[True]]),
+        "separation_min": np.array([[distance.min()]]),
+        "domain_steps": np.array([[4]]),
+    }
+
+
+def test_the_first_encounter_gives_the_class_dcpa_and_tcpa_by_hand():
+    from usv_rl.evaluation import ship_encounters, traffic_scores
+    from usv_rl.traffic import TrafficConfig
+
+    (row,) = ship_encounters(_head_on_episode(), TrafficConfig())
+    # within 100 cells first at step 21 (at step 20: hypot(100, 3) > 100), 90 cells ahead and
+    # 3 abeam, closing at 10 cells a step
+    assert row["encounter"] == "head_on"
+    assert row["dcpa_cells"] == pytest.approx(3.0) and row["tcpa_steps"] == pytest.approx(9.0)
+    assert row["collision"] and row["min_separation_cells"] == pytest.approx(3.0)
+    assert row["give_way"] == {"apparent": False, "early": False, "starboard": False}
+    scores = traffic_scores([row], episodes=1)
+    assert scores["vessel_collision_rate"] == 1.0 and scores["colreg_apparent"] == 0.0
+    assert scores["colreg_stand_on"] is None and scores["domain_steps"] == 4.0
+
+
+def test_an_early_turn_to_starboard_passes_the_give_way_scores():
+    from usv_rl.evaluation import ship_encounters
+    from usv_rl.traffic import TrafficConfig
+
+    (row,) = ship_encounters(_head_on_episode(turn_at=23), TrafficConfig())
+    # met at step 21, turned at step 23: 300 - 10 * 23 = 70 cells apart (> 60, early)
+    assert row["give_way"] == {"apparent": True, "early": True, "starboard": True}
+    assert not row["collision"]
+
+
+def test_an_imazu_episode_through_the_env_scores_its_collision():
+    from usv_rl.evaluation import summarize
+
+    cfg = compose(["+scenario=imazu_01", "map.pool_size=1"])
+    env = make_env(cfg, batch_size=1)
+
+    def straight(td):
+        return td.set("action", torch.tensor([[0.0, 1.0]]))
+
+    per_boat = run_episodes(env, straight)
+    record = summarize(per_boat, algorithm="straight", map_name="imazu_01", env=env)
+    assert record["success_rate"] == 0.0 and record["vessel_collision_rate"] == 1.0
+    assert record["min_separation_cells"] == pytest.approx(0.0, abs=1e-3)
+    assert record["colreg_apparent"] == 0.0 and record["avg_steps"] == 24
+    assert record["tcpa_steps"] == pytest.approx(10.0, abs=1e-3)  # 100 cells at 10 per step

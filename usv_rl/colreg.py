@@ -33,6 +33,9 @@ class ShipDomainConfig:
 class ColregConfig:
     """Thresholds of the behaviour scores (docs/colreg.md)."""
 
+    # the scored track begins when a ship first comes this close (500 m on 5 m cells): the
+    # first encounter, at which DCPA and TCPA are taken
+    encounter_range_cells: float = ranged(100.0, gt=0)
     manoeuvre_deg: float = ranged(30.0, gt=0, le=180)  # a readily apparent course change ...
     speed_reduction: float = ranged(0.5, gt=0, le=1)  # ... or a speed cut by this fraction
     early_range_cells: float = ranged(60.0, gt=0)  # the give-way manoeuvre starts beyond this

@@ -7,6 +7,10 @@ An episode is a *success* when the boat reaches the goal without a single collis
 when it gets there at all (with ``env.collision=block`` a boat that pushed into an obstacle is
 stopped, charged, and may still arrive). Path length, ``path_ratio`` (path over the exact
 shortest-path bound of the episode's map) and turns are means over the successes.
+
+With target ships the record adds the traffic metrics of :func:`traffic_scores`: per episode and
+ship the realised closest approach, DCPA and TCPA at the first encounter, steps inside the own
+ship's domain, and the COLREG behaviour scores of docs/colreg.md.
 """
 
 from __future__ import annotations
@@ -23,14 +27,18 @@ from tensordict import TensorDictBase
 from torchrl.envs import TransformedEnv
 from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 
+from usv_rl.colreg import give_way_scores, stand_on_scores
+from usv_rl.encounters import Encounter, classify, closest_approach
 from usv_rl.env import make_env
 from usv_rl.errors import UsvConfigError
 from usv_rl.map_config import map_pool
 from usv_rl.maps import Map
 from usv_rl.planners.visibility import shortest_path_length_m
 from usv_rl.plots import flows_of, plot_paths, save_png
+from usv_rl.traffic import TrafficConfig
 
 COUNTER_KEYS = ("path_length_m", "turns", "collisions", "success", "reached", "invalid_actions")
+SHIP_COUNTER_KEYS = ("separation_min", "domain_steps", "vessel_collisions")  # with traffic
 HELD_OUT = "held_out"  # the evaluation set of random maps no learner trained on
 
 EVAL_KEYS = (
@@ -52,7 +60,8 @@ EVAL_KEYS = (
 def run_episodes(
     env: TransformedEnv, policy: Callable[[TensorDictBase], TensorDictBase]
 ) -> dict[str, Any]:
-    """Run each boat of ``env`` for one episode with ``policy``; per-boat results as arrays."""
+    """Run each boat of ``env`` for one episode with ``policy``; per-boat results as arrays
+    (with target ships also their tracks, and the own ship's headings)."""
     n, on = env.batch_size[0], {"device": env.device}
     max_steps = int(env.base_env.env_cfg.max_steps)
     finished = torch.zeros(n, dtype=torch.bool, **on)
@@ -68,17 +77,28 @@ def run_episodes(
     }
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
         td = env.reset()
+        traffic = "ship_position" in td.keys()  # noqa: SIM118
+        counters = COUNTER_KEYS + (SHIP_COUNTER_KEYS if traffic else ())
+        if traffic:
+            for key in SHIP_COUNTER_KEYS:
+                results[key] = td[key].clone()
+            results["ship_mask"] = td["ship_mask"].clone()
         positions = [td["position"].clone()]
+        logged = ("heading", "ship_position", "ship_course") if traffic else ()
+        logs = {key: [td[key].clone()] for key in logged}
         for _ in range(max_steps):
             td = policy(td)
             full = env.step(td)
             nxt = full["next"]
             active = ~finished
             positions.append(nxt["position"].clone())
+            for key in logged:
+                logs[key].append(nxt[key].clone())
             done = nxt["done"].reshape(n) & active
             results["reward"] += torch.where(active, nxt["reward"].reshape(n), 0.0)
-            for key in COUNTER_KEYS:
-                results[key] = torch.where(active, nxt[key].reshape(n), results[key])
+            for key in counters:
+                keep = active.reshape(n, *([1] * (results[key].ndim - 1)))
+                results[key] = torch.where(keep, nxt[key], results[key])
             results["steps"] = torch.where(active, nxt["step_count"].reshape(n), results["steps"])
             finished |= done
             if bool(finished.all()):
@@ -87,7 +107,100 @@ def run_episodes(
     out = {key: value.cpu().numpy() for key, value in results.items()}
     track = torch.stack(positions).cpu().numpy()  # [T + 1, N, 2]
     out["trajectories"] = [track[: out["steps"][i] + 1, i] for i in range(n)]
+    for key, rows in logs.items():  # heading [T + 1, N], ship tracks [T + 1, N, S, ...]
+        stacked = torch.stack(rows).cpu().numpy()
+        out[f"{key}_tracks"] = [stacked[: out["steps"][i] + 1, i] for i in range(n)]
     return out
+
+
+def _rate(flags: list[bool]) -> float | None:
+    return float(np.mean(flags)) if flags else None
+
+
+def ship_encounters(per_boat: dict[str, Any], traffic: TrafficConfig) -> list[dict[str, Any]]:
+    """One record per episode and target ship: its realised closest approach (cells, the least
+    distance during any step), whether the boat hit it, the steps it spent inside the own
+    ship's domain, and, from the first step it came within ``colreg.encounter_range_cells``
+    (the first encounter), the encounter class, DCPA (cells) and TCPA (steps) on the courses of that
+    step, and the COLREG scores of docs/colreg.md that the class calls for (head-on and crossing
+    give-way: rules 14-16; crossing stand-on and being overtaken: rule 17)."""
+    rows = []
+    for i, own in enumerate(per_boat["trajectories"]):
+        own_t = torch.as_tensor(own, dtype=torch.float64)
+        heading = torch.as_tensor(per_boat["heading_tracks"][i], dtype=torch.float64)
+        steps = torch.linalg.vector_norm(own_t[1:] - own_t[:-1], dim=-1)
+        speed = torch.cat([steps[:1], steps]) if len(steps) else torch.zeros(1)
+        for s in np.flatnonzero(per_boat["ship_mask"][i]):
+            ship = torch.as_tensor(per_boat["ship_position_tracks"][i][:, s], dtype=torch.float64)
+            course = torch.as_tensor(per_boat["ship_course_tracks"][i][:, s], dtype=torch.float64)
+            separation = float(per_boat["separation_min"][i, s])
+            row: dict[str, Any] = {
+                "episode": i,
+                "ship": int(s),
+                "min_separation_cells": separation,
+                "collision": separation <= traffic.radius_cells,
+                "domain_steps": int(per_boat["domain_steps"][i, s]),
+                "encounter": None,
+            }
+            near = torch.linalg.vector_norm(ship - own_t, dim=-1)
+            near = near <= traffic.colreg.encounter_range_cells
+            if bool(near.any()) and len(own_t) > 1:
+                t = int(near.nonzero()[0, 0])
+                a = min(t, len(own_t) - 2)  # the step's velocities: from t to t + 1
+                dcpa, tcpa = closest_approach(
+                    own_t[t][None],
+                    (own_t[a + 1] - own_t[a])[None],
+                    ship[t][None],
+                    (ship[a + 1] - ship[a])[None],
+                )
+                kind = Encounter(
+                    int(
+                        classify(
+                            own_t[t][None],
+                            heading[t][None],
+                            ship[t][None],
+                            course[t][None],
+                            traffic.encounter,
+                        )
+                    )  # fmt: skip
+                )
+                row.update(
+                    {"encounter": kind.name, "dcpa_cells": float(dcpa), "tcpa_steps": float(tcpa)}
+                )
+                track = (own_t[t:], heading[t:], speed[t:], ship[t:])
+                if kind in (Encounter.head_on, Encounter.crossing_give_way):
+                    crossing = kind == Encounter.crossing_give_way
+                    scores = give_way_scores(*track, course[t:], traffic.colreg, crossing=crossing)
+                    if crossing and row["collision"]:  # sampled at steps, a hit can look astern
+                        scores["astern"] = False
+                    row["give_way"] = scores
+                elif kind in (Encounter.crossing_stand_on, Encounter.overtaken):
+                    row["stand_on"] = stand_on_scores(*track, traffic.colreg)
+            rows.append(row)
+    return rows
+
+
+def traffic_scores(rows: list[dict[str, Any]], episodes: int) -> dict[str, Any]:
+    """The record's traffic metrics from :func:`ship_encounters` rows: the rate of episodes
+    with a vessel collision; means over ships of the closest approach, domain steps, DCPA and
+    TCPA; each COLREG score's pass rate over the ships it applies to (None where none does)."""
+    hit = {row["episode"] for row in rows if row["collision"]}
+    met = [row for row in rows if row["encounter"] is not None]
+    give_way = [row["give_way"] for row in rows if "give_way" in row]
+    stand_on = [row["stand_on"] for row in rows if "stand_on" in row]
+    return {
+        "vessel_collision_rate": len(hit) / episodes if episodes else 0.0,
+        "min_separation_cells": _mean(np.array([r["min_separation_cells"] for r in rows])),
+        "domain_steps": _mean(np.array([r["domain_steps"] for r in rows])),
+        "dcpa_cells": _mean(np.array([r["dcpa_cells"] for r in met])),
+        "tcpa_steps": _mean(np.array([r["tcpa_steps"] for r in met])),
+        "colreg_apparent": _rate([g["apparent"] for g in give_way]),
+        "colreg_early": _rate([g["early"] for g in give_way]),
+        "colreg_starboard": _rate([g["starboard"] for g in give_way]),
+        "colreg_astern": _rate([g["astern"] for g in give_way if "astern" in g]),
+        "colreg_stand_on": _rate([g["kept"] for g in stand_on]),
+        "ship_encounters": rows,
+    }
 
 
 def _mean(values: np.ndarray) -> float | None:
@@ -113,15 +226,17 @@ def summarize(
     algorithm: str,
     map_name: str,
     bounds_m: np.ndarray | None = None,
+    env: TransformedEnv | None = None,
 ) -> dict[str, Any]:
     """The eval.json record. Path length, path ratio (over ``bounds_m``, each episode's exact
-    bound) and turns are means over successful (collision-free) episodes only."""
+    bound) and turns are means over successful (collision-free) episodes only; with target
+    ships (``env``, the env the episodes ran in, has traffic) the traffic metrics follow."""
     success = per_boat["success"].astype(bool)
     ratio = None
     if bounds_m is not None:
         ratios = per_boat["path_length_m"][success] / np.asarray(bounds_m)[success]
         ratio = _mean(ratios[np.isfinite(ratios)])
-    return {
+    record = {
         "algorithm": algorithm,
         "map": map_name,
         "episodes": int(len(success)),
@@ -135,6 +250,10 @@ def summarize(
         "collisions": float(per_boat["collisions"].mean()),
         "invalid_actions": float(per_boat["invalid_actions"].mean()),  # non-finite actions
     }
+    if env is not None and "ship_position_tracks" in per_boat:
+        rows = ship_encounters(per_boat, env.base_env.traffic_cfg)
+        record.update(traffic_scores(rows, len(success)))
+    return record
 
 
 def held_out_maps(cfg_map: Any, n: int, seed: int) -> list:
@@ -193,7 +312,7 @@ def evaluate_policy_sets(
         per_boat = run_episodes(env, policy)
         bounds_m = episode_bounds_m(maps, len(maps), cfg.map.clearance_cells)
         records[set_name] = summarize(
-            per_boat, algorithm=algorithm, map_name=set_name, bounds_m=bounds_m
+            per_boat, algorithm=algorithm, map_name=set_name, bounds_m=bounds_m, env=env
         )
         if run_dir is not None:
             picture = "trajectories_held_out.png" if set_name == HELD_OUT else "trajectories.png"

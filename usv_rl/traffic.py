@@ -16,7 +16,7 @@ from enum import StrEnum
 
 import torch
 
-from usv_rl.colreg import ShipDomainConfig
+from usv_rl.colreg import ColregConfig, ShipDomainConfig
 from usv_rl.encounters import (
     IMAZU_CASES,
     Encounter,
@@ -109,6 +109,7 @@ class TrafficConfig:
     give_way: GiveWayConfig = field(default_factory=GiveWayConfig)
     encounter: EncounterConfig = field(default_factory=EncounterConfig)
     domain: ShipDomainConfig = field(default_factory=ShipDomainConfig)  # the own ship's
+    colreg: ColregConfig = field(default_factory=ColregConfig)  # the behaviour scores
     nearest_ships: int = ranged(3, ge=1, le=16)  # observation `nearest_ships`: ships listed
     risk_horizon_steps: float = ranged(30.0, gt=0)  # ... sorted by closest approach within this
 

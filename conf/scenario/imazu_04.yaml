@@ -4,6 +4,8 @@
 defaults:
   - override /map: open_water
 
+env:
+  speed_control: true  # a course change or a speed reduction, as rules 8 and 16 allow
 traffic:
   mode: imazu
   case: 4

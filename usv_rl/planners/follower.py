@@ -76,6 +76,15 @@ def max_turn_deg(env_cfg: Any) -> float:
     return float(model.max_turn_deg)
 
 
+def min_speed_fraction(env_cfg: Any) -> float | None:
+    """The fraction of full speed at speed command -1 of the env's motion model, or None
+    when the env ignores speed commands (``env.speed_control: false``)."""
+    if not env_cfg.speed_control:
+        return None
+    model = env_cfg.fossen if env_cfg.dynamics == "fossen3dof" else env_cfg.kinematic
+    return float(model.min_speed_fraction)
+
+
 def pad_paths(paths: Sequence[np.ndarray]) -> tuple[torch.Tensor, torch.Tensor]:
     """Waypoints [N, K, 2] float32 (each path padded with its last point) and lengths [N]."""
     if not paths:

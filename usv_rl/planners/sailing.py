@@ -24,7 +24,13 @@ from usv_rl.evaluation import episode_bounds_m, run_episodes, summarize
 from usv_rl.fields import as_schema, check_fields, ranged
 from usv_rl.map_config import MapSource, map_from_config, map_pool
 from usv_rl.maps import Map
-from usv_rl.planners.follower import FollowerConfig, LOSFollower, max_turn_deg
+from usv_rl.planners.avoidance import AvoidanceConfig, VelocityObstacleAvoider
+from usv_rl.planners.follower import (
+    FollowerConfig,
+    LOSFollower,
+    max_turn_deg,
+    min_speed_fraction,
+)
 from usv_rl.planners.grid import astar, theta_star
 from usv_rl.planners.visibility import path_length, shortest_path, shortest_path_length_m
 from usv_rl.plots import plot_paths, save_png
@@ -60,6 +66,8 @@ class PlannerConfig:
     # follower's look-ahead, see FollowerConfig).
     margin_cells: float = ranged(3.0, ge=0)
     follower: FollowerConfig = field(default_factory=FollowerConfig)
+    # velocity-obstacle collision avoidance against target ships (off: blind to traffic)
+    avoidance: AvoidanceConfig = field(default_factory=AvoidanceConfig)
 
     def __post_init__(self) -> None:
         check_fields(self, "planner")
@@ -138,6 +146,21 @@ def plan_and_sail(
         max_turn_deg(sail_cfg.env),
         discrete_steer=discrete,
     )
+    avoidance = as_schema(planner.avoidance, AvoidanceConfig, "planner.avoidance")
+    if avoidance.enabled:
+        if discrete is not None:
+            raise UsvConfigError(
+                "planner.avoidance.enabled: true needs env.action_space=continuous"
+                " (velocity obstacles choose a steer between the discrete commands)"
+            )
+        follower = VelocityObstacleAvoider(
+            follower,
+            avoidance,
+            max_turn_deg(sail_cfg.env),
+            env.base_env.own_speed_cells,
+            env.base_env.traffic_cfg.radius_cells,
+            min_speed_fraction(sail_cfg.env),
+        )
     per_boat = run_episodes(env, follower)
 
     record = summarize(
@@ -145,6 +168,7 @@ def plan_and_sail(
         algorithm=str(planner.name),
         map_name=map_label(cfg, maps),
         bounds_m=episode_bounds_m(maps, len(maps), cfg.map.clearance_cells),
+        env=env,
     )
     record.update(
         {
