@@ -1,7 +1,7 @@
 """Env throughput: boat-steps per second at several batch sizes and motion models.
 
     python benchmarks/bench_env.py [--threads 2] [--batches 1 64 1024 4096] [--compiled-step]
-        [--models kinematic fossen3dof disturbed]   # default: kinematic, disturbed 3-DOF
+        [--models kinematic fossen3dof disturbed traffic]  # default: all but fossen3dof
         [--integrator compiled|torch]               # the 3-DOF rows' env.fossen.integrator
         [--device cuda]                             # default batches there: 1024 to 65536
 
@@ -55,6 +55,8 @@ MODELS = {
     "kinematic": ["env=kinematic"],
     "fossen3dof": ["env=fossen3dof"],
     "disturbed": ["+experiment=dynamic_disturbed"],
+    # the kinematic step with 3 target ships per boat (random encounters, redrawn at resets)
+    "traffic": ["env=kinematic", "traffic=random", "traffic.random.min_ships=3"],
 }
 
 
@@ -115,7 +117,7 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--batches", type=int, nargs="+", help="default: 1 64 1024 4096 (cpu)")
     parser.add_argument(
-        "--models", nargs="+", choices=list(MODELS), default=["kinematic", "disturbed"]
+        "--models", nargs="+", choices=list(MODELS), default=["kinematic", "disturbed", "traffic"]
     )
     parser.add_argument("--compiled", action="store_true", help="env.compiled_sensor=true")
     parser.add_argument("--compiled-step", action="store_true", help="env.compiled_step=true")

@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 from conftest import sandbox_env
 
+from usv_rl import compose
 from usv_rl.apps.table4 import cli
 from usv_rl.evaluation import EVAL_KEYS
 from usv_rl.report import (
@@ -312,7 +313,7 @@ def bad_input_cases(tmp: Path) -> dict[str, tuple[list[str], str]]:
     return {
         "unknown algorithm": (
             ["preset=quick", "methods=[ddpg,dqn]", f"out_dir={out}"],
-            "methods[1]: Invalid value 'dqn', expected one of [ddpg, a2c, td3, sac, ppo, astar]",
+            "methods[1]: Invalid value 'dqn', expected one of [ddpg, a2c, td3, sac, ppo, astar, astar_vo]",
         ),
         "a seed chosen by hand": (["seed=3", f"out_dir={out}"], "seed: chosen by usv-table4"),
         "unreachable goal": (
@@ -347,3 +348,61 @@ def test_bad_input_exits_2_with_one_line(case, tmp_path, capsys, monkeypatch):
     assert expected in lines[0]
     assert not (tmp_path / "out" / "ddpg").exists()  # failed before any training
     assert not (tmp_path / "store").exists()  # no MLflow store created by looking
+
+
+# ----------------------------------------------------------------------------------------------
+# Traffic: the Imazu section
+# ----------------------------------------------------------------------------------------------
+
+
+def test_the_imazu_section_averages_each_case_over_runs_then_over_cases(tmp_path):
+    def traffic(success, separation, astern):
+        rec = record("x", success, 0.0, 30.0, 600.0 if success else None, 0.0, bound=600.0)
+        rec.update(
+            {"vessel_collision_rate": 1.0 - success, "min_separation_cells": separation,
+             "domain_steps": 0.0, "colreg_astern": astern}
+        )  # fmt: skip
+        return rec
+
+    runs = []
+    for seed, (one, two) in enumerate([((1.0, 10.0, 1.0), (0.0, 2.0, 0.0)),
+                                       ((0.0, 4.0, 0.0), (0.0, 2.0, None))]):  # fmt: skip
+        records = {"example": record("ddpg", 1.0, 0.0, 30.0, 300.0, 1.0),
+                   "imazu_01": traffic(*one), "imazu_02": traffic(*two)}  # fmt: skip
+        runs.append(make_run("ddpg", seed, records))
+    records = {
+        "example": record("astar_vo", 1.0, 0.0, 30.0, 300.0, 1.0),
+        "imazu_01": traffic(1.0, 12.0, 1.0),
+        "imazu_02": traffic(1.0, 11.0, 1.0),
+    }
+    runs.append(make_run("astar_vo", 0, records))
+    table = aggregate(runs)
+    case1 = table["imazu"]["imazu_01"]["ddpg"]
+    assert case1["success_rate"]["mean"] == 0.5 and case1["min_separation_cells"]["mean"] == 7.0
+    summary = table["imazu_summary"]
+    # ddpg: case means 0.5 and 0.0 -> 0.25; separations 7 and 2 -> 4.5; astern 0.5 and 0.0
+    assert summary["ddpg"]["success_rate"]["mean"] == 0.25
+    assert summary["ddpg"]["min_separation_cells"]["mean"] == 4.5
+    assert summary["ddpg"]["colreg_astern"] == {"mean": 0.25, "ci95": None, "n": 2}
+    assert summary["astar_vo"]["success_rate"]["mean"] == 1.0
+    md = table_markdown(table)
+    assert "## Traffic: the 22 Imazu cases" in md
+    assert "| A* + velocity obstacles | 2 | 1.00 |" in md
+    assert "| imazu_02 | DDPG | 2 | 0.00 ± 0.00 |" in md
+    write_tables(table, tmp_path)
+    rows = list(csv.DictReader((tmp_path / "table4.csv").open()))
+    imazu_rows = [row for row in rows if row["section"] == "imazu_01"]
+    assert {row["method"] for row in imazu_rows} == {"ddpg", "astar_vo"}
+    assert float(imazu_rows[0]["min_separation_cells_mean"]) == 7.0
+
+
+def test_with_traffic_the_table_adds_the_collision_avoidance_baseline(tmp_path):
+    from usv_rl.apps.table4 import planned_jobs
+
+    cfg = compose(["+experiment=imazu", "methods=[astar]", f"out_dir={tmp_path}"], "table4")
+    assert [job[0] for job in planned_jobs(cfg, ["+experiment=imazu"], tmp_path)] == [
+        "astar",
+        "astar_vo",
+    ]
+    plain = compose(["methods=[astar]", f"out_dir={tmp_path}"], "table4")
+    assert [job[0] for job in planned_jobs(plain, [], tmp_path)] == ["astar"]

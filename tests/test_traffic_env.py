@@ -172,7 +172,7 @@ def test_random_encounters_have_the_drawn_kind_dcpa_and_tcpa(kind):
 
 
 def test_random_encounters_are_seeded_and_redrawn_per_episode():
-    cfg = compose(["traffic=random", "map.pool_size=1"])
+    cfg = compose(["traffic=random", "map=random", "map.pool_size=1"])  # resample=per_episode
     first = make_env(cfg, batch_size=4, seed=3).reset()["ship_position"]
     again = make_env(cfg, batch_size=4, seed=3).reset()["ship_position"]
     other = make_env(cfg, batch_size=4, seed=4).reset()["ship_position"]
@@ -184,6 +184,31 @@ def test_random_encounters_are_seeded_and_redrawn_per_episode():
     td2 = env.reset(td.clone().set("_reset", reset[:, None]))
     assert not torch.allclose(td2["ship_position"][reset], td["ship_position"][reset])
     torch.testing.assert_close(td2["ship_position"][~reset], td["ship_position"][~reset])
+
+
+def test_with_fixed_maps_each_boat_keeps_its_encounter():
+    cfg = compose(["traffic=random", "map.pool_size=1"])  # the paper map, resample=fixed
+    env = make_env(cfg, batch_size=4, seed=3)
+    td = env.reset()
+    for _ in range(3):
+        td = env.step(td.set("action", torch.zeros(4, 2)))["next"]
+    again = env.reset(td.clone().set("_reset", torch.ones(4, 1, dtype=torch.bool)))
+    torch.testing.assert_close(again["ship_position"], env.reset()["ship_position"])
+    assert not torch.allclose(again["ship_position"][0], again["ship_position"][1])
+
+
+def test_ships_sail_with_the_3dof_model_too():
+    """In the 3-DOF model a ship of speed ratio 1 makes the own ship's full speed per step:
+    2.5 m/s for 10 s over 5 m cells = 5 cells."""
+    cfg = compose(["+scenario=imazu_01", "env=fossen3dof", "env.speed_control=true"])
+    env = make_env(cfg, batch_size=1)
+    td = env.reset()
+    assert float(td["ship_speed"][0, 0]) == pytest.approx(5.0)
+    for _ in range(60):
+        td = env.step(td.set("action", torch.tensor([[0.0, 1.0]])))["next"]
+        if bool(td["done"]):
+            break
+    assert int(td["vessel_collisions"]) == 1 and bool(td["terminated"])
 
 
 def test_a_give_way_target_turns_to_starboard_once():

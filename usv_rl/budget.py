@@ -22,6 +22,9 @@ class BudgetConfig:
     eval_episodes: int = ranged(20, ge=1)  # greedy episodes on the training map, start jittered
     eval_maps: int = ranged(20, ge=0)  # held-out random maps, one greedy episode each (0: skip)
     eval_map_seed: int = ranged(10_000, ge=0, le=2**32 - 1)  # seed of the held-out maps
+    # Imazu cases (1-22) to evaluate on as well, each on open water with eval_episodes
+    # jittered starts: the set imazu_NN
+    eval_imazu_cases: list[int] = ranged(factory=list, ge=1, le=22)
     # iterations between greedy checks (0: never); None: the learner's own algo.eval_every (a
     # check costs what ~100k on-policy frames do, and what ~1k off-policy ones do)
     eval_every: int | None = ranged(None, ge=0)

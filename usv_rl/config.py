@@ -99,6 +99,8 @@ class Table4Config(Config):
 
     planner: PlannerConfig = MISSING
     methods: list[Method] = field(default_factory=lambda: list(PAPER_METHODS))
+    # added to methods when there are target ships (traffic, or budget.eval_imazu_cases)
+    traffic_methods: list[Method] = field(default_factory=lambda: [Method.astar_vo])
     seeds: list[int] = ranged(factory=lambda: [0, 1, 2, 3, 4], ge=0, le=2**32 - 1)
     smooth: int = ranged(25, ge=1)  # moving-average window (episodes) of Figure 5's curves
     # runs at once, each in its own process with budget.threads torch threads (2 cores here: 2

@@ -477,21 +477,26 @@ class USVEnv(EnvBase):
         return out
 
     def _reset_ships(self, reset: torch.Tensor) -> None:
-        """Fresh target ships for the boats of ``reset`` [N], laid out from their starts."""
+        """Fresh target ships for the boats of ``reset`` [N], laid out from their starts along
+        the bearing to their goals (the course the own ship means to steer; a jittered start
+        heading does not turn the encounter away from its track)."""
         cfg = self.traffic_cfg
+        to_goal = self._goal - self._position
+        course = torch.atan2(to_goal[:, 1], to_goal[:, 0])
         if cfg.mode == TrafficMode.imazu:
             fresh = imazu_ships(
                 cfg.case,
                 self._position,
-                self._heading,
+                course,
                 self.own_speed_cells,
                 cfg.n_ships,
                 cfg.own_distance_cells,
             )
-        else:
-            fresh, _ = random_ships(
-                cfg, self._position, self._heading, self.own_speed_cells, self.rng
-            )
+        else:  # per_episode maps: a new encounter too; fixed ones: each boat keeps its own
+            rng = self.rng
+            if self.resample == Resample.fixed:
+                rng = torch.Generator(device=self.device).manual_seed(self._encounter_seed)
+            fresh, _ = random_ships(cfg, self._position, course, self.own_speed_cells, rng)
         row = reset[:, None]
         old = self._ships
         self._ships = Ships(
@@ -623,6 +628,7 @@ class USVEnv(EnvBase):
     def _set_seed(self, seed: int | None) -> None:
         if seed is not None:
             self.rng.manual_seed(int(seed))
+            self._encounter_seed = int(seed)  # the random encounters of map.resample=fixed
 
 
 def make_env(

@@ -34,8 +34,8 @@ from usv_rl.errors import UsvConfigError
 from usv_rl.map_config import map_pool
 from usv_rl.maps import Map
 from usv_rl.planners.visibility import shortest_path_length_m
-from usv_rl.plots import flows_of, plot_paths, save_png
-from usv_rl.traffic import TrafficConfig
+from usv_rl.plots import flows_of, plot_encounter, plot_paths, save_png
+from usv_rl.traffic import TrafficConfig, open_water_map
 
 COUNTER_KEYS = ("path_length_m", "turns", "collisions", "success", "reached", "invalid_actions")
 SHIP_COUNTER_KEYS = ("separation_min", "domain_steps", "vessel_collisions")  # with traffic
@@ -269,7 +269,8 @@ def train_set_name(cfg: Any) -> str:
 
 
 def evaluation_sets(cfg: Any) -> dict[str, tuple[list, Any]]:
-    """The maps and env config of each evaluation set: the training map(s), and held-out maps."""
+    """The maps and env config of each evaluation set: the training map(s), held-out maps, and
+    the Imazu cases of ``budget.eval_imazu_cases``."""
     budget = cfg.budget
     jittered = OmegaConf.merge(
         cfg,
@@ -287,7 +288,22 @@ def evaluation_sets(cfg: Any) -> dict[str, tuple[list, Any]]:
     if budget.eval_maps > 0:
         plain = OmegaConf.merge(cfg, {"map": {"resample": "fixed"}})
         sets[HELD_OUT] = (held_out_maps(cfg.map, budget.eval_maps, budget.eval_map_seed), plain)
+    for case in budget.eval_imazu_cases:
+        name = imazu_set_name(case)
+        sea = open_water_map(
+            tuple(cfg.map.size), cfg.map.cell_size_m, cfg.traffic.own_distance_cells, name
+        )
+        traffic = {"mode": "imazu", "case": case}
+        sets[name] = ([sea] * budget.eval_episodes, OmegaConf.merge(jittered, {"traffic": traffic}))
     return sets
+
+
+IMAZU_PREFIX = "imazu_"
+
+
+def imazu_set_name(case: int) -> str:
+    """The evaluation set of Imazu case ``case``."""
+    return f"{IMAZU_PREFIX}{int(case):02d}"
 
 
 def evaluate_policy_sets(
@@ -303,9 +319,9 @@ def evaluate_policy_sets(
 
     ``seed`` (default ``cfg.seed``) draws the jittered starts."""
     records = {}
-    for set_name, (maps, set_cfg) in evaluation_sets(cfg).items():
-        if training_map_only and set_name == HELD_OUT:
-            continue
+    for index, (set_name, (maps, set_cfg)) in enumerate(evaluation_sets(cfg).items()):
+        if training_map_only and index > 0:  # the training set comes first
+            break
         env = make_env(
             set_cfg, batch_size=len(maps), maps=maps, seed=cfg.seed if seed is None else seed
         )
@@ -315,15 +331,32 @@ def evaluate_policy_sets(
             per_boat, algorithm=algorithm, map_name=set_name, bounds_m=bounds_m, env=env
         )
         if run_dir is not None:
-            picture = "trajectories_held_out.png" if set_name == HELD_OUT else "trajectories.png"
-            fig = plot_paths(
-                maps[0],
-                {algorithm: per_boat["trajectories"][0]},
-                title=f"{algorithm} on {maps[0].name or set_name}",
-                flows=flows_of(set_cfg.env),
-            )
-            save_png(fig, Path(run_dir) / picture)
+            title = f"{algorithm} on {maps[0].name or set_name}"
+            if "ship_position_tracks" in per_boat:
+                fig = plot_encounter(maps[0], {algorithm: first_encounter(per_boat)}, title=title)
+            else:
+                fig = plot_paths(
+                    maps[0],
+                    {algorithm: per_boat["trajectories"][0]},
+                    title=title,
+                    flows=flows_of(set_cfg.env),
+                )
+            save_png(fig, Path(run_dir) / picture_name(set_name, index))
     return records
+
+
+def picture_name(set_name: str, index: int) -> str:
+    """The trajectory picture of an evaluation set (the training set's first: index 0)."""
+    return "trajectories.png" if index == 0 else f"trajectories_{set_name}.png"
+
+
+def first_encounter(per_boat: dict[str, Any]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The first episode's own track [T, 2], ship tracks [T, S, 2] and ship mask [S]."""
+    return (
+        per_boat["trajectories"][0],
+        per_boat["ship_position_tracks"][0],
+        per_boat["ship_mask"][0],
+    )
 
 
 def greedy_check(cfg: Any, policy: Callable, algorithm: str) -> dict[str, Any]:

@@ -120,26 +120,28 @@ def plot_encounter(
     positions of that step, labelled with the distance (cells)."""
     fig = plot_paths(m, {label: own for label, (own, _, _) in tracks.items()}, title=title)
     ax = fig.axes[0]
-    drawn_targets = False
+    # the targets as the longest episode saw them (they sail on after a shorter one ended)
+    _, ships, mask = max(tracks.values(), key=lambda t: len(t[1]))
+    ships = np.asarray(ships, dtype=float)
+    for s in np.flatnonzero(mask):
+        track = ships[:, s]
+        ax.plot(track[:, 0], track[:, 1], "--", color="0.45", lw=1.2)
+        if len(track) > 1:
+            ax.annotate(
+                "", xy=track[-1], xytext=track[-2],
+                arrowprops={"arrowstyle": "->", "color": "0.45", "lw": 1.2},
+            )  # fmt: skip
+        ax.annotate(f"T{s + 1}", track[0], fontsize=8, color="0.3")
     for i, (own, ships, mask) in enumerate(tracks.values()):
         own, ships = np.asarray(own, dtype=float), np.asarray(ships, dtype=float)
         for s in np.flatnonzero(mask):
             track = ships[:, s]
-            if not drawn_targets:
-                ax.plot(track[:, 0], track[:, 1], "--", color="0.45", lw=1.2)
-                if len(track) > 1:
-                    ax.annotate(
-                        "", xy=track[-1], xytext=track[-2],
-                        arrowprops={"arrowstyle": "->", "color": "0.45", "lw": 1.2},
-                    )  # fmt: skip
-                ax.annotate(f"T{s + 1}", track[0], fontsize=8, color="0.3")
             distance = np.linalg.norm(track - own, axis=-1)
             c = int(np.argmin(distance))
             ax.plot([own[c, 0], track[c, 0]], [own[c, 1], track[c, 1]], ":", color=f"C{i}",
                     marker="x", ms=6)  # fmt: skip
             ax.annotate(f"{distance[c]:.1f}", own[c], fontsize=7, color=f"C{i}",
                         xytext=(4, -10), textcoords="offset points")  # fmt: skip
-        drawn_targets = True
     ax.plot([], [], "--", color="0.45", label="target ships")
     ax.plot([], [], ":x", color="0.2", label="closest approach (cells)")
     ax.legend(loc="upper left", fontsize=8, framealpha=0.8)

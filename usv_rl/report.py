@@ -28,10 +28,10 @@ import numpy as np
 from scipy import stats
 
 from usv_rl.errors import UsvConfigError
-from usv_rl.evaluation import EVAL_KEYS, HELD_OUT
+from usv_rl.evaluation import EVAL_KEYS, HELD_OUT, IMAZU_PREFIX
 from usv_rl.jsonfile import write_json
 from usv_rl.maps import map_from_dict
-from usv_rl.plots import flows_of, plot_curves, plot_paths, save_png
+from usv_rl.plots import flows_of, plot_curves, plot_encounter, plot_paths, save_png
 
 
 class Method(StrEnum):
@@ -43,6 +43,7 @@ class Method(StrEnum):
     sac = "sac"
     ppo = "ppo"
     astar = "astar"  # planned, then sailed by the LOS follower
+    astar_vo = "astar_vo"  # ... with velocity-obstacle avoidance of target ships on top
 
 
 LEARNERS = (Method.ddpg, Method.a2c, Method.td3, Method.sac, Method.ppo)
@@ -55,6 +56,7 @@ LABELS = {
     "sac": "SAC",
     "ppo": "PPO",
     "astar": "A*",
+    "astar_vo": "A* + velocity obstacles",
 }
 PAPER_LABELS = {"ddpg": "DDPG, paper", "a2c": "Actor-Critic, paper", "astar": "A-star, paper"}
 TABLE_NAMES = ("table4.md", "table4.csv", "table4.json")
@@ -78,6 +80,19 @@ COLUMNS = (
     ("held_out_path_ratio", "held-out path / bound"),
 )
 HELD_OUT_KEYS = {"held_out_success_rate": "success_rate", "held_out_path_ratio": "path_ratio"}
+# The Imazu section's columns (traffic metrics: usv_rl.evaluation.traffic_scores, docs/colreg.md)
+IMAZU_COLUMNS = (
+    ("success_rate", "success (no collision)"),
+    ("vessel_collision_rate", "vessel collisions"),
+    ("min_separation_cells", "closest approach (cells)"),
+    ("domain_steps", "steps in ship domain"),
+    ("colreg_apparent", "give-way: apparent"),
+    ("colreg_early", "early"),
+    ("colreg_starboard", "to starboard"),
+    ("colreg_astern", "astern"),
+    ("colreg_stand_on", "stand-on kept"),
+    ("path_ratio", "path / bound"),
+)
 # The paper's Table 4 (section 4), under the column each number belongs to here.
 PAPER_TABLE4 = {
     "ddpg": {
@@ -225,8 +240,46 @@ def aggregate(runs: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         for method in held:  # beside the training-map columns
             for key, held_key in HELD_OUT_KEYS.items():
                 table[method][key] = generalisation[method][held_key]
+    imazu_sets = sorted({name for run in ordered for name in run["eval"] if is_imazu(name)})
+    if imazu_sets:
+        table["imazu"] = {
+            name: {
+                method: summarize_method(group, name, training=False)
+                for method, group in groups.items()
+                if any(name in run["eval"] for run in group)
+            }
+            for name in imazu_sets
+        }
+        table["imazu_summary"] = imazu_summary(table["imazu"])
     table["notes"] = {"statistics": CI_NOTE, "methods": list(groups)}
     return table
+
+
+def is_imazu(set_name: str) -> bool:
+    """Whether an evaluation set is an Imazu case."""
+    return set_name.startswith(IMAZU_PREFIX)
+
+
+def imazu_summary(cases: Mapping[str, Mapping[str, Any]]) -> dict[str, dict[str, Any]]:
+    """Per method, each Imazu column's mean over the cases (of the per-case means over runs);
+    ``n``: the cases with a value."""
+    methods = {method for entries in cases.values() for method in entries}
+    summary = {}
+    for method in sorted(methods, key=_method_order):
+        entry: dict[str, Any] = {"algorithm": method, "cases": 0}
+        for key, _ in IMAZU_COLUMNS:
+            values = [
+                e[method][key]["mean"]
+                for e in cases.values()
+                if method in e
+                and isinstance(e[method].get(key), Mapping)
+                and e[method][key]["mean"] is not None
+            ]
+            entry[key] = {"mean": float(np.mean(values)) if values else None, "ci95": None,
+                          "n": len(values)}  # fmt: skip
+        entry["cases"] = sum(1 for e in cases.values() if method in e)
+        summary[method] = entry
+    return summary
 
 
 def _cell(metric: Mapping[str, Any] | float | int | None) -> str:
@@ -300,26 +353,61 @@ def table_markdown(table: Mapping[str, Any]) -> str:
             "",
             *render(table["generalisation"], None),
         ]
+    if "imazu" in table:
+        lines += ["", *imazu_markdown(table)]
     return "\n".join(lines) + "\n"
 
 
+def imazu_markdown(table: Mapping[str, Any]) -> list[str]:
+    """The Imazu section: all cases per method, then every case."""
+    header = "| " + " | ".join(title for _, title in IMAZU_COLUMNS) + " |"
+    rule = "|---" * (len(IMAZU_COLUMNS) + 2) + "|"
+    lines = [
+        "## Traffic: the 22 Imazu cases (open water, target ships on collision courses)",
+        "",
+        "Per method, the mean over cases of each case's mean over runs; the COLREG scores are"
+        " pass rates over the encounters each applies to (docs/colreg.md).",
+        "",
+        "| method | cases " + header,
+        rule,
+    ]
+    for method, entry in table["imazu_summary"].items():
+        cells = [_cell(entry.get(key)) for key, _ in IMAZU_COLUMNS]
+        lines.append(
+            f"| {LABELS.get(method, method)} | {entry['cases']} | " + " | ".join(cells) + " |"
+        )
+    lines += ["", "| case | method | runs " + header, rule + "---|"]
+    for name, entries in table["imazu"].items():
+        for method, entry in entries.items():
+            cells = [_cell(entry.get(key)) for key, _ in IMAZU_COLUMNS]
+            label = LABELS.get(method, method)
+            lines.append(f"| {name} | {label} | {entry['runs']} | " + " | ".join(cells) + " |")
+    return lines
+
+
 def table_rows(table: Mapping[str, Any]) -> list[dict[str, Any]]:
-    """table4.csv rows: section, source, method, runs, then ``<metric>_mean`` / ``_ci95``."""
-    sections = [("train_map", table, table["paper"])]
-    if "generalisation" in table:
-        sections.append((HELD_OUT, table["generalisation"], None))
+    """table4.csv rows: section, source, method, runs, then ``<metric>_mean`` / ``_ci95`` of
+    every column (the Imazu columns too, where the table has them)."""
+    keys = [key for key, _ in COLUMNS]
+    if "imazu" in table:
+        keys += [key for key, _ in IMAZU_COLUMNS if key not in keys]
+    sections = [(name, source, method, runs, metrics)
+                for name, section, paper in (("train_map", table, table["paper"]),
+                                             (HELD_OUT, table.get("generalisation"), None))
+                if section is not None
+                for source, method, runs, metrics in _section_rows(section, paper)]  # fmt: skip
+    for name, entries in table.get("imazu", {}).items():
+        sections += [(name, "ours", m, e["runs"], e) for m, e in entries.items()]
     rows = []
-    for name, section, paper in sections:
-        for source, method, runs, metrics in _section_rows(section, paper):
-            row: dict[str, Any] = {"section": name, "source": source, "method": method}
-            row["runs"] = runs
-            for key, _ in COLUMNS:
-                value = metrics.get(key)
-                if isinstance(value, Mapping):
-                    row[f"{key}_mean"], row[f"{key}_ci95"] = value["mean"], value["ci95"]
-                else:
-                    row[f"{key}_mean"], row[f"{key}_ci95"] = value, None
-            rows.append(row)
+    for name, source, method, runs, metrics in sections:
+        row: dict[str, Any] = {"section": name, "source": source, "method": method, "runs": runs}
+        for key in keys:
+            value = metrics.get(key)
+            if isinstance(value, Mapping):
+                row[f"{key}_mean"], row[f"{key}_ci95"] = value["mean"], value["ci95"]
+            else:
+                row[f"{key}_mean"], row[f"{key}_ci95"] = value, None
+        rows.append(row)
     return rows
 
 
@@ -383,6 +471,7 @@ def write_figures(runs: Sequence[dict[str, Any]], out_dir: str | Path, smooth: i
                 flows=flows_of((first.get("config") or {}).get("env")),
             )
             written.append(save_png(fig, out_dir / file_name))
+    written += imazu_figures(groups, first, out_dir)
     histories = {
         method: [run["history"] for run in group]
         for method, group in groups.items()
@@ -408,6 +497,32 @@ def write_figures(runs: Sequence[dict[str, Any]], out_dir: str | Path, smooth: i
     return written
 
 
+def imazu_figures(
+    groups: Mapping[str, Sequence[dict[str, Any]]], first: Mapping[str, Any], out_dir: Path
+) -> list[Path]:
+    """One picture per Imazu case (``imazu/imazu_NN.png``): every method's own track (its
+    Figure-4 run), the target ships' tracks and each closest approach marked."""
+    written = []
+    for set_name in sorted(name for name in first["eval"] if is_imazu(name)):
+        tracks, the_map = {}, None
+        for method, group in groups.items():
+            run = _figure_run(group, set_name)
+            ships = (run or {}).get("ship_tracks", {}).get(set_name)
+            if run is None or ships is None or set_name not in run["paths"]:
+                continue
+            the_map = the_map or run["maps"][set_name]
+            tracks[LABELS.get(method, method)] = (
+                np.asarray(run["paths"][set_name]),
+                np.asarray(ships["position"]),
+                np.asarray(ships["mask"], dtype=bool),
+            )
+        if tracks:
+            m = map_from_dict(the_map, where=f"{set_name} map")
+            fig = plot_encounter(m, tracks, title=f"Imazu case {int(set_name[-2:])}")
+            written.append(save_png(fig, out_dir / "imazu" / f"{set_name}.png"))
+    return written
+
+
 # ----------------------------------------------------------------------------------------------
 
 
@@ -422,4 +537,8 @@ def table_metrics(table: Mapping[str, Any]) -> dict[str, float]:
                         continue
                     if isinstance(value, Mapping) and value.get("mean") is not None:
                         metrics[f"{prefix}/{method}/{key}"] = value["mean"]
+    for method, entry in table.get("imazu_summary", {}).items():
+        for key, _ in IMAZU_COLUMNS:
+            if entry[key]["mean"] is not None:
+                metrics[f"imazu/{method}/{key}"] = entry[key]["mean"]
     return metrics

@@ -22,7 +22,6 @@ from usv_rl.env import make_env
 from usv_rl.errors import UsvConfigError
 from usv_rl.evaluation import HELD_OUT, episode_bounds_m, evaluation_sets, run_episodes
 from usv_rl.jsonfile import plain
-from usv_rl.maps import map_from_dict
 from usv_rl.planners.sailing import plan_and_sail
 from usv_rl.report import LEARNERS, Method, training_summary
 from usv_rl.saved_config import read_saved_config
@@ -32,7 +31,9 @@ from usv_rl.training import train
 RUN_FILE = "table4_run.json"
 HISTORY_KEYS = ("episode_reward", "step_count")  # what Figures 5 and 6 plot
 # Top-level keys of a usv-table4 config that say which runs to make, not what a run does.
-BOOKKEEPING_KEYS = ("methods", "seeds", "smooth", "algo_options", "out_dir", "from_sweep")
+BOOKKEEPING_KEYS = (
+    "methods", "traffic_methods", "seeds", "smooth", "algo_options", "out_dir", "from_sweep",
+)  # fmt: skip
 
 _SET_INFO: dict[str, tuple[dict[str, Any], dict[str, float | None]]] = {}
 
@@ -64,19 +65,35 @@ def figure_cfg(cfg: Any) -> Any:
     return OmegaConf.merge(cfg, {"env": still, "map": {"resample": "fixed"}, "device": "cpu"})
 
 
-def greedy_paths(cfg: Any, checkpoint: Path) -> dict[str, list[list[float]]]:
-    """The trained agent's greedy path (cells) on the first map of every evaluation set."""
-    first_maps = {name: map_from_dict(data) for name, data in set_info(cfg)[0].items()}
-    some_map = list(first_maps.values())[:1]  # the agent's env needs no whole random pool
-    still = figure_cfg(cfg)
-    agent = make_agent(cfg.algo, make_env(still, cfg.algo.num_envs, seed=cfg.seed, maps=some_map))
+def greedy_paths(cfg: Any, checkpoint: Path) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The trained agent's greedy path (cells) on the first map of every evaluation set, and
+    the target ships' tracks of the sets that have traffic (see :func:`add_episode`)."""
+    sets = evaluation_sets(cfg)
+    some_map = [next(iter(sets.values()))[0][0]]  # the agent's env needs no whole random pool
+    agent = make_agent(
+        cfg.algo, make_env(figure_cfg(cfg), cfg.algo.num_envs, seed=cfg.seed, maps=some_map)
+    )
     state = load_checkpoint(checkpoint)
     restore_evaluated_policy(agent, state, checkpoint, cfg.budget.keep_best)
-    paths = {}
-    for name, m in first_maps.items():
-        env = make_env(still, batch_size=1, maps=[m], seed=cfg.seed)
-        paths[name] = run_episodes(env, agent.greedy_policy)["trajectories"][0].tolist()
-    return paths
+    paths: dict[str, Any] = {}
+    ship_tracks: dict[str, Any] = {}
+    for name, (maps, set_cfg) in sets.items():
+        env = make_env(figure_cfg(set_cfg), batch_size=1, maps=maps[:1], seed=cfg.seed)
+        add_episode(paths, ship_tracks, name, run_episodes(env, agent.greedy_policy))
+    return paths, ship_tracks
+
+
+def add_episode(
+    paths: dict[str, Any], ship_tracks: dict[str, Any], name: str, per_boat: dict[str, Any]
+) -> None:
+    """The first episode of ``per_boat`` as set ``name`` of a run's ``paths`` (own track
+    [T, 2]) and, with traffic, of its ``ship_tracks`` (``position`` [T, S, 2], ``mask`` [S])."""
+    paths[name] = np.asarray(per_boat["trajectories"][0]).tolist()
+    if "ship_position_tracks" in per_boat:
+        ship_tracks[name] = {
+            "position": np.asarray(per_boat["ship_position_tracks"][0]).tolist(),
+            "mask": np.asarray(per_boat["ship_mask"][0]).tolist(),
+        }
 
 
 def fill_paths(runs: Sequence[dict[str, Any]]) -> None:
@@ -86,7 +103,9 @@ def fill_paths(runs: Sequence[dict[str, Any]]) -> None:
         if set(run["maps"]) <= set(run["paths"]) or not checkpoint or config is None:
             continue
         if Path(checkpoint).is_file():
-            run["paths"].update(greedy_paths(read_saved_config(config), Path(checkpoint)))
+            paths, ship_tracks = greedy_paths(read_saved_config(config), Path(checkpoint))
+            run["paths"].update(paths)
+            run.setdefault("ship_tracks", {}).update(ship_tracks)
 
 
 def make_run(
@@ -125,29 +144,31 @@ def make_run(
 def learner_run(cfg: Any, run_dir: Path, overrides: Sequence[str]) -> dict[str, Any]:
     """Train one learner seed in ``run_dir`` and build its run record."""
     result = train(cfg, run_dir, overrides)
+    paths, ship_tracks = greedy_paths(cfg, result.run_dir / CHECKPOINT_NAME)
     return make_run(
         cfg.algo.name,
         cfg.seed,
         result.eval,
         cfg=cfg,
         history=result.history,
-        paths=greedy_paths(cfg, result.run_dir / CHECKPOINT_NAME),
+        paths=paths,
+        ship_tracks=ship_tracks,
         run_id=result.run_id,
     )
 
 
-def astar_run(cfg: Any) -> dict[str, Any]:
-    """Plan A* on every evaluation set's maps and sail it with the LOS follower."""
-    astar = OmegaConf.merge(cfg, {"planner": {"name": "astar"}})
-    still = figure_cfg(astar)
-    first_maps = set_info(cfg)[0]
-    records, paths = {}, {}
+def astar_run(cfg: Any, method: str = Method.astar) -> dict[str, Any]:
+    """Plan A* on every evaluation set's maps and sail it with the LOS follower; for
+    ``astar_vo`` with velocity-obstacle avoidance of the target ships on top."""
+    avoidance = {"enabled": method == Method.astar_vo}
+    astar = OmegaConf.merge(cfg, {"planner": {"name": "astar", "avoidance": avoidance}})
+    records, paths, ship_tracks = {}, {}, {}
     for name, (maps, set_cfg) in evaluation_sets(astar).items():
         record, _, _ = plan_and_sail(set_cfg, maps=maps)
-        records[name] = {**record, "algorithm": Method.astar}
-        _, per_boat, _ = plan_and_sail(still, maps=[map_from_dict(first_maps[name])])
-        paths[name] = per_boat["trajectories"][0]
-    return make_run(Method.astar, cfg.seed, records, cfg=cfg, paths=paths)
+        records[name] = {**record, "algorithm": method}
+        _, per_boat, _ = plan_and_sail(figure_cfg(set_cfg), maps=maps[:1])
+        add_episode(paths, ship_tracks, name, per_boat)
+    return make_run(method, cfg.seed, records, cfg=cfg, paths=paths, ship_tracks=ship_tracks)
 
 
 def identity(config: Any) -> Any:

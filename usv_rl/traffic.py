@@ -28,6 +28,7 @@ from usv_rl.encounters import (
 )
 from usv_rl.errors import UsvConfigError
 from usv_rl.fields import check_fields, ranged
+from usv_rl.maps import Map
 
 
 class TrafficMode(StrEnum):
@@ -197,6 +198,29 @@ def imazu_ships(
     mask = torch.zeros(n, n_ships, dtype=torch.bool, device=device)
     mask[:, :k] = True
     return Ships(position, _wrap(course), speed, mask)
+
+
+def open_water_map(
+    size_cells: tuple[int, int], cell_size_m: float, own_distance_cells: float, name: str
+) -> Map:
+    """The Imazu cases' map (``conf/map/open_water.yaml`` on the paper's grid): no
+    obstacles, the own ship ``own_distance_cells`` south of the centre, where the ships would
+    meet, and the goal as far north of it."""
+    width, height = size_cells
+    x, y = width / 2.0, height / 2.0
+    if own_distance_cells >= y:
+        raise UsvConfigError(
+            f"traffic.own_distance_cells: {own_distance_cells:g} does not fit a map"
+            f" {height} cells high (the start and goal are that far from its centre)"
+        )
+    return Map(
+        (int(width), int(height)),
+        float(cell_size_m),
+        (x, y - own_distance_cells),
+        (x, y + own_distance_cells),
+        (),
+        name=name,
+    )
 
 
 def _wrap(angle: torch.Tensor) -> torch.Tensor:

@@ -6,6 +6,7 @@
     usv-table4 methods=[ddpg,astar] seeds=[0,1,2]
     usv-table4 from_sweep=outputs/multirun/<date>  # aggregate `usv-train -m` job folders
     usv-table4 from_sweep=usv-rl                   # ... or the runs of an MLflow experiment
+    usv-table4 +experiment=imazu                   # trained in traffic, scored on 22 Imazu cases
 
 Every override but the table's own keys applies to every method. Each run writes
 ``table4_run.json`` into ``<out_dir>/<method>/seed<k>/`` and the tables are rewritten after it,
@@ -124,7 +125,11 @@ def _worker_init() -> None:
 def planned_jobs(cfg: DictConfig, user: list[str], out_dir: Path) -> list[tuple[Any, ...]]:
     """(method, config, run folder, overrides) of every run, all composed and checked first."""
     jobs = []
-    for method in cfg.methods:
+    traffic = cfg.traffic.mode != "none" or bool(cfg.budget.eval_imazu_cases)
+    methods = list(cfg.methods) + [
+        m for m in (cfg.traffic_methods if traffic else []) if m not in cfg.methods
+    ]
+    for method in methods:
         algo = [f"algo={cfg.algo_options.get(method, method)}"] if method in LEARNERS else []
         method_cfg = compose([*algo, *user, f"out_dir={out_dir}"], "table4")
         seeds = cfg.seeds if method in LEARNERS else cfg.seeds[:1]
@@ -151,7 +156,7 @@ def one_run(method: str, job: DictConfig, run_dir: Path, overrides: list[str]) -
     if method in LEARNERS:
         run = learner_run(job, run_dir, [*overrides, f"seed={job.seed}"])
     else:
-        run = astar_run(job)
+        run = astar_run(job, method)
     write_json(run, run_dir / RUN_FILE)
     return run
 
