@@ -313,7 +313,8 @@ def bad_input_cases(tmp: Path) -> dict[str, tuple[list[str], str]]:
     return {
         "unknown algorithm": (
             ["preset=quick", "methods=[ddpg,dqn]", f"out_dir={out}"],
-            "methods[1]: Invalid value 'dqn', expected one of [ddpg, a2c, td3, sac, ppo, astar, astar_vo]",
+            "methods[1]: Invalid value 'dqn', expected one of"
+            " [ddpg, a2c, td3, sac, ppo, astar, astar_vo]",
         ),
         "a seed chosen by hand": (["seed=3", f"out_dir={out}"], "seed: chosen by usv-table4"),
         "unreachable goal": (
