@@ -104,7 +104,7 @@ def bench(
 
         return one_step
 
-    min_time = 1.0 if model == "kinematic" else 0.5
+    min_time = 1.0 if model in ("kinematic", "traffic") else 0.5
     return {
         "sim_steps_per_s": steps_per_second(sim_step, batch, min_time, env.device),
         "env_steps_per_s": steps_per_second(stepper(base), batch, min_time, env.device),

@@ -19,6 +19,7 @@ from usv_rl.traffic import (
     EncounterKind,
     GiveWayConfig,
     RandomEncounterConfig,
+    RouteConfig,
     TrafficConfig,
     advance,
     beam_directions,
@@ -138,12 +139,15 @@ def test_the_beams_see_the_ships_and_the_rectangles_as_a_brute_force_march_does(
 
 
 def test_beam_speed_is_the_hit_ships_speed_along_the_beam():
-    env = env_of(TrafficConfig(mode="imazu", case=1))  # head-on: dead ahead, coming at us
+    observation = [*EnvConfig().observation, "beam_speed"]
+    # head-on: dead ahead, coming at us
+    env = env_of(TrafficConfig(mode="imazu", case=1), observation=observation)
     td = env.reset()
     for _ in range(20):  # 40 cells apart after 20 steps: within range
         td = env.step(td.set("action", STRAIGHT))["next"]
     assert float(td["beam_speed"][0, 0]) == pytest.approx(-5.0, abs=1e-5)  # closing at 5/step
     assert (td["beam_speed"][0, 1:].abs() < 1e-6).all()
+    assert "beam_speed" not in env_of(TrafficConfig(mode="imazu", case=1)).reset().keys()
 
 
 @pytest.mark.parametrize("kind", list(EncounterKind))
@@ -258,3 +262,23 @@ def test_an_imazu_traffic_without_a_case_is_one_line():
         compose(["traffic.mode=imazu"])
     with pytest.raises(UsvConfigError, match="traffic.n_ships: 2 is fewer than the 3 ships"):
         compose(["+scenario=imazu_15", "traffic.n_ships=2"])
+
+
+def test_a_route_turns_a_ship_at_its_waypoint_by_hand():
+    """legs=2, a 90 deg turn to port after 10 steps: case 2's target, from (280, 160) heading
+    west at 5 cells a step, is at (230, 160) after 10 steps; turned to port (south) it is at
+    (230, 140) 4 steps later."""
+    route = RouteConfig(legs=2, leg_steps=10.0, turn_deg=[90.0, 90.0])
+    env = env_of(TrafficConfig(mode="imazu", case=2, route=route))
+    td = env.reset()
+    torch.testing.assert_close(td["ship_position"][0, 0], torch.tensor([280.0, 160.0]))
+    far = torch.tensor([[1.0, 1.0]])  # steer hard to port, away from the ship
+    for _ in range(10):
+        td = env.step(td.set("action", far))["next"]
+    torch.testing.assert_close(td["ship_position"][0, 0], torch.tensor([230.0, 160.0]))
+    for _ in range(4):
+        td = env.step(td.set("action", far))["next"]
+    torch.testing.assert_close(
+        td["ship_position"][0, 0], torch.tensor([230.0, 140.0]), atol=1e-4, rtol=0
+    )
+    assert float(td["ship_course"][0, 0]) == pytest.approx(-math.pi / 2, abs=1e-5)

@@ -50,10 +50,12 @@ from usv_rl.traffic import (
     advance,
     beam_radial_speeds,
     beam_ship_hits,
+    follow_routes,
     give_way_turns,
     imazu_ships,
     nearest_ships,
     random_ships,
+    route_waypoints,
 )
 from usv_rl.transforms import ObservationComponent, USVObservation
 
@@ -215,6 +217,10 @@ class USVEnv(EnvBase):
             torch.zeros(n, s_ships, dtype=torch.bool, device=self.device),
         )
         self._ship_turned = torch.zeros(n, s_ships, dtype=torch.bool, device=self.device)
+        route = self.traffic_cfg.route.legs
+        legs = route if self.traffic_cfg.enabled and route > 1 else 0
+        self._waypoints = torch.zeros(n, s_ships, legs, 2, **f32)  # traffic.route
+        self._leg = torch.zeros(n, s_ships, dtype=torch.int64, device=self.device)
         self._separation_min = torch.full((n, s_ships), torch.inf, **f32)
         self._domain_steps = torch.zeros(n, s_ships, dtype=torch.int64, device=self.device)
         self._vessel_collisions = torch.zeros(n, dtype=torch.int64, device=self.device)
@@ -267,8 +273,8 @@ class USVEnv(EnvBase):
             shape=(n,),
             device=self.device,
         )
+        s, k = self.traffic_cfg.n_ships, self.traffic_cfg.nearest_ships
         if self.traffic_cfg.enabled:
-            s, k = self.traffic_cfg.n_ships, self.traffic_cfg.nearest_ships
             self.observation_spec.update(
                 {
                     "ship_position": Unbounded(shape=(n, s, 2), **f32),
@@ -278,10 +284,14 @@ class USVEnv(EnvBase):
                     "separation_min": Unbounded(shape=(n, s), **f32),
                     "domain_steps": Unbounded(shape=(n, s), **i64),
                     "vessel_collisions": Unbounded(shape=(n,), **i64),
-                    "beam_speed": Unbounded(shape=(n, n_rays), **f32),
-                    "nearest_ships": Unbounded(shape=(n, k, 6), **f32),
-                    "nearest_mask": Binary(n=k, shape=(n, k), dtype=torch.bool, device=self.device),
                 }
+            )
+        if self._observes(ObservationComponent.beam_speed):
+            self.observation_spec["beam_speed"] = Unbounded(shape=(n, n_rays), **f32)
+        if self._observes(ObservationComponent.nearest_ships):
+            self.observation_spec["nearest_ships"] = Unbounded(shape=(n, k, 6), **f32)
+            self.observation_spec["nearest_mask"] = Binary(
+                n=k, shape=(n, k), dtype=torch.bool, device=self.device
             )
         if self.env_cfg.action_space == ActionSpace.discrete5:
             self.action_spec = Categorical(
@@ -338,17 +348,13 @@ class USVEnv(EnvBase):
             **(self._traffic_observation() if self.traffic_cfg.enabled else {}),
         }
 
+    def _observes(self, component: ObservationComponent) -> bool:
+        """Whether the observation has a component (the traffic ones are only computed then)."""
+        return self.traffic_cfg.enabled and component in self.env_cfg.observation
+
     def _traffic_observation(self) -> dict[str, torch.Tensor]:
         ships = self._ships
-        listed, present = nearest_ships(
-            self._position,
-            self._heading,
-            self._own_velocity(),
-            ships,
-            self.traffic_cfg.nearest_ships,
-            self.traffic_cfg.risk_horizon_steps,
-        )
-        return {
+        out = {
             "ship_position": ships.position.clone(),
             "ship_course": ships.course_rad.clone(),
             "ship_speed": ships.speed.clone(),
@@ -356,10 +362,19 @@ class USVEnv(EnvBase):
             "separation_min": self._separation_min.clone(),
             "domain_steps": self._domain_steps.clone(),
             "vessel_collisions": self._vessel_collisions.clone(),
-            "beam_speed": self._beam_speed.clone(),
-            "nearest_ships": listed,
-            "nearest_mask": present,
         }
+        if self._observes(ObservationComponent.beam_speed):
+            out["beam_speed"] = self._beam_speed.clone()
+        if self._observes(ObservationComponent.nearest_ships):
+            out["nearest_ships"], out["nearest_mask"] = nearest_ships(
+                self._position,
+                self._heading,
+                self._own_velocity(),
+                ships,
+                self.traffic_cfg.nearest_ships,
+                self.traffic_cfg.risk_horizon_steps,
+            )
+        return out
 
     def _own_velocity(self) -> torch.Tensor:
         """The own ship's velocity [N, 2] (cells per step) as the target ships' rules read it:
@@ -483,6 +498,9 @@ class USVEnv(EnvBase):
         cfg = self.traffic_cfg
         to_goal = self._goal - self._position
         course = torch.atan2(to_goal[:, 1], to_goal[:, 0])
+        rng = self.rng  # per_episode maps: a new encounter too; fixed ones: each boat its own
+        if self.resample == Resample.fixed:
+            rng = torch.Generator(device=self.device).manual_seed(self._encounter_seed)
         if cfg.mode == TrafficMode.imazu:
             fresh = imazu_ships(
                 cfg.case,
@@ -492,12 +510,26 @@ class USVEnv(EnvBase):
                 cfg.n_ships,
                 cfg.own_distance_cells,
             )
-        else:  # per_episode maps: a new encounter too; fixed ones: each boat keeps its own
-            rng = self.rng
-            if self.resample == Resample.fixed:
-                rng = torch.Generator(device=self.device).manual_seed(self._encounter_seed)
+        elif self.resample == Resample.fixed:  # every boat's draw, the same at every reset
             fresh, _ = random_ships(cfg, self._position, course, self.own_speed_cells, rng)
+        else:  # draws for the boats that reset only
+            rows = reset.nonzero().squeeze(-1)
+            some, _ = random_ships(
+                cfg, self._position[rows], course[rows], self.own_speed_cells, rng
+            )
+            fresh = Ships(*(
+                old.index_copy(0, rows, new.to(old.dtype))
+                for old, new in zip(
+                    (self._ships.position, self._ships.course_rad, self._ships.speed,
+                     self._ships.mask),
+                    (some.position, some.course_rad, some.speed, some.mask), strict=True,
+                )
+            ))  # fmt: skip
         row = reset[:, None]
+        if cfg.route.legs > 1:
+            points = route_waypoints(fresh, cfg.route, rng).to(torch.float32)
+            self._waypoints = torch.where(row[..., None, None], points, self._waypoints)
+            self._leg = torch.where(row, 0, self._leg)
         old = self._ships
         self._ships = Ships(
             torch.where(row[..., None], fresh.position.to(torch.float32), old.position),
@@ -532,11 +564,11 @@ class USVEnv(EnvBase):
             self.env_cfg.n_rays,
             self.env_cfg.max_range_cells,
         )
-        nearer = to_ships < ranges
-        index = torch.where(nearer, index, -1)
-        self._beam_speed = beam_radial_speeds(
-            self._heading, ships.velocity(), index, self.env_cfg.n_rays
-        )
+        if self._observes(ObservationComponent.beam_speed):
+            index = torch.where(to_ships < ranges, index, -1)
+            self._beam_speed = beam_radial_speeds(
+                self._heading, ships.velocity(), index, self.env_cfg.n_rays
+            )
         return torch.minimum(ranges, to_ships)
 
     def _move_ships(self) -> tuple[torch.Tensor, torch.Tensor] | tuple[None, None]:
@@ -550,9 +582,11 @@ class USVEnv(EnvBase):
                 ships, self._ship_turned, self._position, self._own_velocity(), self.traffic_cfg
             )
         before = ships.position
-        after = torch.where(
-            ships.mask[..., None], advance(before, ships.course_rad, ships.speed), before
-        )
+        if self.traffic_cfg.route.legs > 1:
+            moved, ships.course_rad, self._leg = follow_routes(ships, self._waypoints, self._leg)
+        else:
+            moved = advance(before, ships.course_rad, ships.speed)
+        after = torch.where(ships.mask[..., None], moved, before)
         ships.position = after
         return before, after
 

@@ -96,6 +96,23 @@ class GiveWayConfig:
 
 
 @dataclass
+class RouteConfig:
+    """Waypoint routes instead of straight lines: each ship turns by an angle drawn from
+    ``turn_deg`` (positive: to port) every ``leg_steps`` steps. The waypoints are drawn at
+    reset, the first where the ship would be after ``leg_steps`` on its first course, so an
+    encounter is as placed until then; a ship that reaches a waypoint ends its step there and
+    heads for the next one; after the last it holds its course."""
+
+    legs: int = ranged(1, ge=1, le=16)  # 1: straight lines (the default, as colav-simulator)
+    leg_steps: float = ranged(60.0, gt=0)
+    turn_deg: list[float] = ranged(factory=lambda: [-45.0, 45.0], ge=-180, le=180)
+
+    def __post_init__(self) -> None:
+        check_fields(self, "traffic.route")
+        _pair(self.turn_deg, "traffic.route.turn_deg")
+
+
+@dataclass
 class TrafficConfig:
     """Target ships (``conf/traffic/*.yaml``, ``conf/scenario/imazu_*.yaml``)."""
 
@@ -108,6 +125,7 @@ class TrafficConfig:
     own_distance_cells: float = ranged(120.0, gt=0)
     random: RandomEncounterConfig = field(default_factory=RandomEncounterConfig)
     give_way: GiveWayConfig = field(default_factory=GiveWayConfig)
+    route: RouteConfig = field(default_factory=RouteConfig)
     encounter: EncounterConfig = field(default_factory=EncounterConfig)
     domain: ShipDomainConfig = field(default_factory=ShipDomainConfig)  # the own ship's
     colreg: ColregConfig = field(default_factory=ColregConfig)  # the behaviour scores
@@ -316,6 +334,41 @@ def advance(
     return position + (speed * steps)[..., None] * heading
 
 
+def route_waypoints(ships: Ships, route: RouteConfig, rng: torch.Generator) -> torch.Tensor:
+    """Waypoints [N, S, legs, 2] of :class:`RouteConfig` routes from the ships' starts: the
+    end of each leg (none for ``legs=1``, a straight line)."""
+    position, course = ships.position, ships.course_rad
+    points = []
+    for leg in range(route.legs if route.legs > 1 else 0):
+        if leg > 0:  # the turn at the end of the previous leg
+            course = course + torch.deg2rad(_uniform(route.turn_deg, course.shape, rng, course))
+        heading = torch.stack([torch.cos(course), torch.sin(course)], dim=-1)
+        position = position + (ships.speed * route.leg_steps)[..., None] * heading
+        points.append(position)
+    if not points:
+        return position.new_zeros(*position.shape[:2], 0, 2)
+    return torch.stack(points, dim=2)
+
+
+def follow_routes(
+    ships: Ships, waypoints: torch.Tensor, leg: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """One step along the routes: positions [N, S, 2], courses [N, S] and the index [N, S] of
+    each ship's next waypoint (``waypoints.shape[2]``: past the last, holding its course)."""
+    count = waypoints.shape[2]
+    on_route = leg < count
+    if count == 0 or not bool(on_route.any()):
+        return advance(ships.position, ships.course_rad, ships.speed), ships.course_rad, leg
+    index = leg.clamp(max=count - 1)[..., None, None].expand(-1, -1, 1, 2)
+    target = torch.gather(waypoints, 2, index).squeeze(2)
+    offset = target - ships.position
+    course = torch.where(on_route, torch.atan2(offset[..., 1], offset[..., 0]), ships.course_rad)
+    arrives = on_route & (torch.linalg.vector_norm(offset, dim=-1) <= ships.speed)
+    moved = advance(ships.position, course, ships.speed)
+    position = torch.where(arrives[..., None], target, moved)
+    return position, course, leg + arrives.long()
+
+
 def give_way_turns(
     ships: Ships,
     turned: torch.Tensor,
@@ -399,12 +452,29 @@ def beam_ship_hits(
     when it is real and not behind the origin.
     """
     n = origin.shape[0]
+    full = torch.full((n, n_rays), max_range, dtype=origin.dtype, device=origin.device)
+    none = torch.full((n, n_rays), -1, dtype=torch.int64, device=origin.device)
     if centers.shape[1] == 0:  # no ships at all
-        full = torch.full((n, n_rays), max_range, dtype=origin.dtype, device=origin.device)
-        return full, torch.full((n, n_rays), -1, dtype=torch.int64, device=origin.device)
+        return full, none
+    # only the boats with a ship within range need the beams (most have none, most steps)
+    distance = torch.linalg.vector_norm(origin[:, None, :] - centers, dim=-1)
+    seen = ((distance <= max_range + radius) & mask).any(dim=-1)
+    rows = seen.nonzero().squeeze(-1)
+    if len(rows) == 0:
+        return full, none
+    if len(rows) < n:
+        radius = radius[rows] if torch.is_tensor(radius) and radius.ndim else radius
+        some, index = beam_ship_hits(
+            origin[rows], heading_rad[rows], centers[rows], radius, mask[rows], n_rays, max_range
+        )
+        return full.index_copy(0, rows, some), none.index_copy(0, rows, index)
     direction = beam_directions(heading_rad, n_rays)  # [N, R, 2]
     offset = origin[:, None, :] - centers  # [N, S, 2]
-    b = torch.einsum("nrk,nsk->nrs", direction, offset)  # [N, R, S]
+    # b [N, R, S], written out: an einsum over a 2-long axis is a slow batched matmul
+    b = (
+        direction[..., 0, None] * offset[:, None, :, 0]
+        + direction[..., 1, None] * offset[:, None, :, 1]
+    )
     q = (offset * offset).sum(-1) - radius * radius  # [N, S]
     discriminant = b * b - q[:, None, :]
     nearer = -b - torch.sqrt(discriminant.clamp_min(0.0))
