@@ -147,7 +147,7 @@ def test_beam_speed_is_the_hit_ships_speed_along_the_beam():
         td = env.step(td.set("action", STRAIGHT))["next"]
     assert float(td["beam_speed"][0, 0]) == pytest.approx(-5.0, abs=1e-5)  # closing at 5/step
     assert (td["beam_speed"][0, 1:].abs() < 1e-6).all()
-    assert "beam_speed" not in env_of(TrafficConfig(mode="imazu", case=1)).reset().keys()
+    assert "beam_speed" not in env_of(TrafficConfig(mode="imazu", case=1)).reset().keys()  # noqa: SIM118
 
 
 @pytest.mark.parametrize("kind", list(EncounterKind))
