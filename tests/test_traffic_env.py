@@ -282,3 +282,27 @@ def test_a_route_turns_a_ship_at_its_waypoint_by_hand():
         td["ship_position"][0, 0], torch.tensor([230.0, 140.0]), atol=1e-4, rtol=0
     )
     assert float(td["ship_course"][0, 0]) == pytest.approx(-math.pi / 2, abs=1e-5)
+
+
+def test_the_open_water_map_file_is_the_map_the_imazu_sets_build():
+    from usv_rl.map_config import map_from_config
+    from usv_rl.traffic import open_water_map
+
+    cfg = compose(["map=open_water"])
+    built = open_water_map((320, 320), 5.0, cfg.traffic.own_distance_cells, "open_water")
+    assert map_from_config(cfg.map) == built
+    with pytest.raises(UsvConfigError, match="traffic.own_distance_cells: 200 does not fit"):
+        open_water_map((320, 320), 5.0, 200.0, "x")
+
+
+def test_the_imazu_experiment_adds_every_case_as_an_evaluation_set():
+    from usv_rl.evaluation import evaluation_sets
+
+    cfg = compose(["+experiment=imazu", "map.pool_size=4", "budget.eval_maps=2"])
+    sets = evaluation_sets(cfg)
+    names = [name for name in sets if name.startswith("imazu_")]
+    assert names == [f"imazu_{case:02d}" for case in range(1, 23)]
+    maps, set_cfg = sets["imazu_07"]
+    assert len(maps) == cfg.budget.eval_episodes and not maps[0].obstacles
+    assert (set_cfg.traffic.mode, set_cfg.traffic.case) == ("imazu", 7)
+    assert set_cfg.env.start_jitter_cells == cfg.budget.eval_start_jitter_cells

@@ -418,16 +418,21 @@ def greedy_line(record: dict[str, Any], frames: int) -> str:
 
 def record_line(record: dict[str, Any]) -> str:
     """Success (collision-free) and reach rates, mean path length and ratio, turns of an
-    eval.json record."""
+    eval.json record (and with traffic its vessel-collision rate and closest approach)."""
     path, ratio, turns = record["path_length_m"], record.get("path_ratio"), record["turns"]
     path_text = "-" if path is None else f"{path:.0f} m"
     if path is not None and ratio is not None:
         path_text += f" (x{ratio:.3f} the bound)"
     turns_text = "-" if turns is None else f"{turns:.1f}"
-    return (
+    line = (
         f"success {record['success_rate']:.2f} (reached {record.get('reach_rate', 0):.2f}),"
         f" path {path_text}, turns {turns_text}"
     )
+    if "vessel_collision_rate" in record:  # with target ships
+        line += f", vessel collisions {record['vessel_collision_rate']:.2f}"
+        if record["min_separation_cells"] is not None:  # None: no ship in any episode
+            line += f", closest approach {record['min_separation_cells']:.1f} cells"
+    return line
 
 
 def finish(run: Run) -> TrainResult:

@@ -41,7 +41,6 @@ from torchrl.envs.transforms import Transform
 from torchrl.envs.transforms.utils import _set_missing_tolerance
 
 RAW_KEYS = ("position", "heading", "goal", "ranges", "nu", "course", "turn_direction")
-TRAFFIC_KEYS = ("beam_speed", "nearest_ships", "nearest_mask")  # written with target ships only
 NEAREST_SHIP_SIZE = 7  # features per listed ship in the observation
 
 
@@ -97,8 +96,11 @@ class USVObservation(Transform):
         nearest_ships: int = 0,
     ) -> None:
         components = [ObservationComponent(name) for name in components]
-        traffic = {"beam_speed", "nearest_ships"} & set(components)
-        in_keys = list(RAW_KEYS) + (list(TRAFFIC_KEYS) if traffic else [])
+        in_keys = list(RAW_KEYS)
+        if ObservationComponent.beam_speed in components:
+            in_keys.append("beam_speed")
+        if ObservationComponent.nearest_ships in components:
+            in_keys += ["nearest_ships", "nearest_mask"]
         super().__init__(in_keys=in_keys, out_keys=[out_key])
         self.components = components
         self.n_rays = n_rays
