@@ -517,39 +517,21 @@ class USVEnv(EnvBase):
             some, _ = random_ships(
                 cfg, self._position[rows], course[rows], self.own_speed_cells, rng
             )
-            fresh = Ships(*(
-                old.index_copy(0, rows, new.to(old.dtype))
-                for old, new in zip(
-                    (self._ships.position, self._ships.course_rad, self._ships.speed,
-                     self._ships.mask),
-                    (some.position, some.course_rad, some.speed, some.mask), strict=True,
-                )
-            ))  # fmt: skip
+            fresh = self._ships.index_copy(rows, some)
         row = reset[:, None]
         if cfg.route.legs > 1:
             points = route_waypoints(fresh, cfg.route, rng).to(torch.float32)
             self._waypoints = torch.where(row[..., None, None], points, self._waypoints)
             self._leg = torch.where(row, 0, self._leg)
-        old = self._ships
-        self._ships = Ships(
-            torch.where(row[..., None], fresh.position.to(torch.float32), old.position),
-            torch.where(row, fresh.course_rad.to(torch.float32), old.course_rad),
-            torch.where(row, fresh.speed.to(torch.float32), old.speed),
-            torch.where(row, fresh.mask, old.mask),
-        )
+        self._ships = self._ships.where(reset, fresh)
         self._ship_turned = self._ship_turned & ~row
         self._separation_min = torch.where(row, torch.inf, self._separation_min)
         self._domain_steps = torch.where(row, 0, self._domain_steps)
         self._vessel_collisions = torch.where(reset, 0, self._vessel_collisions)
+        distance = torch.linalg.vector_norm(self._ships.position - self._position[:, None], dim=-1)
         self._separation_min = torch.where(
-            self._ships.mask,
-            torch.minimum(self._separation_min, self._distances_now()),
-            torch.inf,
+            self._ships.mask, torch.minimum(self._separation_min, distance), torch.inf
         )
-
-    def _distances_now(self) -> torch.Tensor:
-        """Distance [N, S] from each boat to each of its target ships."""
-        return torch.linalg.vector_norm(self._ships.position - self._position[:, None], dim=-1)
 
     def _with_ships(self, ranges: torch.Tensor) -> torch.Tensor:
         """The rectangles' ``ranges`` [N, R] with the target ships in them; sets the radial

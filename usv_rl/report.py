@@ -266,7 +266,10 @@ def imazu_summary(cases: Mapping[str, Mapping[str, Any]]) -> dict[str, dict[str,
     methods = {method for entries in cases.values() for method in entries}
     summary = {}
     for method in sorted(methods, key=_method_order):
-        entry: dict[str, Any] = {"algorithm": method, "cases": 0}
+        entry: dict[str, Any] = {
+            "algorithm": method,
+            "cases": sum(1 for e in cases.values() if method in e),
+        }
         for key, _ in IMAZU_COLUMNS:
             values = [
                 e[method][key]["mean"]
@@ -277,7 +280,6 @@ def imazu_summary(cases: Mapping[str, Mapping[str, Any]]) -> dict[str, dict[str,
             ]
             entry[key] = {"mean": float(np.mean(values)) if values else None, "ci95": None,
                           "n": len(values)}  # fmt: skip
-        entry["cases"] = sum(1 for e in cases.values() if method in e)
         summary[method] = entry
     return summary
 

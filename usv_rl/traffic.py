@@ -28,6 +28,7 @@ from usv_rl.encounters import (
 )
 from usv_rl.errors import UsvConfigError
 from usv_rl.fields import check_fields, ranged
+from usv_rl.geometry import segment_point_distance
 from usv_rl.maps import Map
 
 
@@ -187,6 +188,23 @@ class Ships:
         return self.speed[..., None] * torch.stack(
             [torch.cos(self.course_rad), torch.sin(self.course_rad)], dim=-1
         )
+
+    def _fields(self) -> tuple[torch.Tensor, ...]:
+        return self.position, self.course_rad, self.speed, self.mask
+
+    def where(self, boats: torch.Tensor, other: Ships) -> Ships:
+        """``other``'s ships for the boats of ``boats`` [N] (bool), these ships elsewhere."""
+        return Ships(*(
+            torch.where(boats.reshape(-1, *([1] * (mine.ndim - 1))), theirs.to(mine.dtype), mine)
+            for mine, theirs in zip(self._fields(), other._fields(), strict=True)
+        ))  # fmt: skip
+
+    def index_copy(self, rows: torch.Tensor, other: Ships) -> Ships:
+        """These ships with boats ``rows`` [K] replaced by ``other``'s K boats."""
+        return Ships(*(
+            mine.index_copy(0, rows, theirs.to(mine.dtype))
+            for mine, theirs in zip(self._fields(), other._fields(), strict=True)
+        ))  # fmt: skip
 
 
 def imazu_ships(
@@ -414,12 +432,9 @@ def step_distances(
     """The least distance [N, S] between the own ship and each target during one step, both
     moving straight and uniformly from ``own0`` [N, 2] / ``ship0`` [N, S, 2] to ``own1`` /
     ``ship1``: the distance from the origin to the segment of their relative motion."""
-    start = own0[:, None, :] - ship0
-    delta = (own1[:, None, :] - ship1) - start
-    length_sq = (delta * delta).sum(-1)
-    t = -(start * delta).sum(-1) / length_sq.clamp_min(1e-12)
-    t = torch.where(length_sq > 0, t, torch.zeros_like(t)).clamp(0.0, 1.0)
-    return torch.linalg.vector_norm(start + t[..., None] * delta, dim=-1)
+    start = (own0[:, None, :] - ship0).reshape(-1, 2)
+    end = (own1[:, None, :] - ship1).reshape(-1, 2)
+    return segment_point_distance(start, end, torch.zeros_like(start)).reshape(ship0.shape[:2])
 
 
 # ----------------------------------------------------------------------------------------------
@@ -519,11 +534,15 @@ def nearest_ships(
     port), the ship's course minus our heading, its speed, DCPA, TCPA (steps)."""
     n, s = ships.mask.shape
     offset = ships.position - own_position[:, None, :]
-    closing = ships.velocity() - own_velocity[:, None, :]
-    speed_sq = (closing * closing).sum(-1)
-    tcpa = -(offset * closing).sum(-1) / speed_sq.clamp_min(1e-12)
-    tcpa = torch.where(speed_sq > 0, tcpa, torch.zeros_like(tcpa))
-    dcpa = torch.linalg.vector_norm(offset + closing * tcpa[..., None], dim=-1)
+    velocity = ships.velocity()
+    closing = velocity - own_velocity[:, None, :]
+    dcpa, tcpa = closest_approach(
+        own_position[:, None, :].expand(n, s, 2).reshape(-1, 2),
+        own_velocity[:, None, :].expand(n, s, 2).reshape(-1, 2),
+        ships.position.reshape(-1, 2),
+        velocity.reshape(-1, 2),
+    )
+    dcpa, tcpa = dcpa.reshape(n, s), tcpa.reshape(n, s)
     t = tcpa.clamp(0.0, horizon_steps)
     risk = torch.linalg.vector_norm(offset + closing * t[..., None], dim=-1)
     risk = torch.where(ships.mask, risk, math.inf)

@@ -28,6 +28,9 @@ from tensordict.nn import TensorDictModuleBase
 
 from usv_rl.dynamics import speed_fraction
 from usv_rl.fields import check_fields, ranged
+from usv_rl.traffic import Ships
+
+SHIP_KEYS = ("ship_position", "ship_course", "ship_speed", "ship_mask")  # Ships' fields, in order
 
 
 @dataclass
@@ -73,9 +76,7 @@ class VelocityObstacleAvoider(TensorDictModuleBase):
         super().__init__()
         self.follower = follower
         self.config = config
-        self.in_keys = [
-            "position", "heading", "ranges", "ship_position", "ship_course", "ship_speed",
-        ]  # fmt: skip
+        self.in_keys = ["position", "heading", "ranges", *SHIP_KEYS]
         self.out_keys = ["action"]
         self.max_turn_rad = math.radians(max_turn_deg)
         self.speed_cells = float(speed_cells)
@@ -98,18 +99,18 @@ class VelocityObstacleAvoider(TensorDictModuleBase):
         cfg = self.config
         speed_cells = self.speed_cells * fractions[..., None]
         velocity = speed_cells * torch.stack([headings.cos(), headings.sin()], -1)
-        course, speed = tensordict["ship_course"], tensordict["ship_speed"]
-        ship_velocity = speed[..., None] * torch.stack([course.cos(), course.sin()], -1)
+        ships = Ships(*(tensordict[key] for key in SHIP_KEYS))
+        ship_velocity = ships.velocity()
         offset = tensordict["ship_position"] - tensordict["position"][:, None, :]  # [N, S, 2]
         closing = velocity[:, :, None, :] - ship_velocity[:, None, :, :]  # [N, C, S, 2]
         speed_sq = (closing * closing).sum(-1)
         t = (offset[:, None] * closing).sum(-1) / speed_sq.clamp_min(1e-9)
         t = t.clamp(0.0, cfg.horizon_steps)  # when the ships are closest within the horizon
         miss = torch.linalg.vector_norm(offset[:, None] - closing * t[..., None], dim=-1)
-        ships = tensordict["ship_mask"][:, None, :]
+        mask = ships.mask[:, None, :]
         depth = ((self.reach_cells - miss) / self.reach_cells).clamp_min(0.0)
         soon = 1.0 - t / (cfg.horizon_steps + 1.0)
-        return (depth * soon * ships).sum(-1), ((miss < self.reach_cells) & ships).any(-1)
+        return (depth * soon * mask).sum(-1), ((miss < self.reach_cells) & mask).any(-1)
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         """Write the avoiding action for every boat into ``tensordict``."""
