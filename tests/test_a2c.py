@@ -362,3 +362,52 @@ def test_greedy_evaluation_runs(composed):
     assert (first["steps"] <= 5).all()
     for i in range(2):
         assert (first["trajectories"][i] == second["trajectories"][i]).all()
+
+
+def correlated_rollout(rho: float, steps: int, boats: int = 4000, reset_at: int | None = None):
+    """The noise, actions and log-probs of CorrelatedSampling on a fixed observation."""
+    from usv_rl.algos.correlated_noise import EPS_KEY, CorrelatedSampling
+
+    torch.manual_seed(0)
+    box = Bounded(low=-1.0, high=1.0, shape=(boats, 2))
+    actor = a2c.make_actor(small_cfg(init_scale=0.5), OBS_DIM, box)
+    policy = CorrelatedSampling(actor, rho)
+    td = TensorDict({"observation": torch.randn(boats, OBS_DIM)}, [boats])
+    eps, records = [], []
+    for t in range(steps):
+        td["is_init"] = torch.full((boats, 1), t == 0 or t == reset_at)
+        td = policy(td)
+        eps.append(td[EPS_KEY].clone())
+        keys = ("observation", "loc", "scale", "action", "action_log_prob")
+        records.append(td.select(*keys).clone())
+    return actor, torch.stack(eps), records
+
+
+@pytest.mark.parametrize("rho", [0.0, 0.9])
+def test_correlated_sampling_keeps_the_marginal_and_has_lag_one_correlation_rho(rho):
+    _, eps, _ = correlated_rollout(rho, steps=30)
+    assert abs(float(eps.mean())) < 0.02
+    assert abs(float(eps.var()) - 1.0) < 0.03  # each eps_t is N(0, 1)
+    lag1 = float((eps[1:] * eps[:-1]).mean())
+    assert abs(lag1 - rho) < 0.02
+
+
+def test_correlated_sampling_redraws_at_episode_starts_and_scores_by_the_policy():
+    actor, eps, records = correlated_rollout(0.99, steps=6, reset_at=3)
+    assert float((eps[2] * eps[1]).mean()) > 0.95  # carried
+    assert abs(float((eps[3] * eps[2]).mean())) < 0.05  # fresh at is_init
+    for rec, e in zip(records, eps, strict=True):
+        pre = rec["loc"] + rec["scale"] * e
+        lo, hi = -1.0, 1.0
+        assert torch.allclose(rec["action"], lo + (hi - lo) * (torch.tanh(pre) + 1) / 2, atol=1e-6)
+        # the log-probability is the policy's own TanhNormal density, as the loss recomputes it
+        dist = actor.get_dist(rec.select("observation"))
+        assert torch.allclose(rec["action_log_prob"], dist.log_prob(rec["action"]), atol=1e-4)
+
+
+def test_noise_correlation_needs_a_continuous_action(composed):
+    from usv_rl import make_env
+
+    cfg = composed("env=discrete5", "algo.noise_correlation=0.9")
+    with pytest.raises(UsvConfigError, match="algo.noise_correlation: 0.9"):
+        make_agent(cfg.algo, make_env(cfg, batch_size=2))

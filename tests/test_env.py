@@ -364,3 +364,35 @@ def test_compiled_step_matches_eager():
     for key in ("position", "ranges", "reward", "turns", "collisions"):
         close = torch.allclose(eager["next", key].float(), compiled["next", key].float(), atol=1e-4)
         assert close, key
+
+
+def test_exploring_starts_are_clear_of_obstacles_border_and_goal():
+    """env.start_anywhere_fraction: each moved start is checked by hand against every rectangle
+    (grown by the clearance), the border and the goal; the others keep the map's start."""
+    rects = [(60.0, 60.0, 200.0, 120.0), (100.0, 180.0, 140.0, 300.0), (230.0, 20.0, 300.0, 250.0)]
+    m = open_map(start=(20.0, 20.0), goal=(260.0, 290.0), obstacles=rects)
+    clearance = 8.0
+    cfg = EnvConfig(start_anywhere_fraction=0.6, start_clearance_cells=clearance)
+    env = USVEnv([m], cfg, RewardConfig(), batch_size=2000, seed=3)
+    td = env.reset()
+    xy, heading = td["position"], td["heading"]
+    moved = (xy - torch.tensor(m.start)).norm(dim=-1) > 1e-6
+    assert 0.5 < moved.float().mean() < 0.7
+    for x, y in xy[moved].tolist():
+        assert clearance <= x <= 320 - clearance and clearance <= y <= 320 - clearance
+        for x0, y0, x1, y1 in rects:
+            assert not (x0 - clearance < x < x1 + clearance and y0 - clearance < y < y1 + clearance)
+        assert math.hypot(x - 260.0, y - 290.0) >= clearance + cfg.goal_radius_cells
+    assert heading[moved].min() < -2.5 and heading[moved].max() > 2.5  # uniform headings
+    assert torch.all(heading[~moved] == heading[~moved][0])
+    # an env without the option starts every boat at the map's start
+    plain = USVEnv([m], EnvConfig(), RewardConfig(), batch_size=50, seed=3).reset()
+    assert torch.all(plain["position"] == torch.tensor(m.start))
+
+
+def test_evaluation_sets_never_use_exploring_starts():
+    from usv_rl.evaluation import evaluation_sets
+
+    cfg = compose(["env.start_anywhere_fraction=1.0", "budget.eval_maps=2"])
+    for _, env_cfg in evaluation_sets(cfg).values():
+        assert env_cfg.env.start_anywhere_fraction == 0.0

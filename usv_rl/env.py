@@ -101,6 +101,11 @@ class EnvConfig:
     turn_threshold_deg: float = ranged(10.0, ge=0, le=180)
     start_jitter_cells: float = ranged(0.0, ge=0)  # uniform start offset in [-j, j] per axis
     start_heading_jitter_deg: float = ranged(0.0, ge=0, le=180)  # uniform heading offset
+    # Exploring starts (training only; evaluations start at the map's start): this fraction of
+    # episodes starts anywhere free, at least start_clearance_cells from obstacles, the border
+    # and the goal, with a uniform heading.
+    start_anywhere_fraction: float = ranged(0.0, ge=0, le=1)
+    start_clearance_cells: float = ranged(5.0, ge=0)
     compiled_sensor: bool = False  # torch.compile the ray caster (~3x faster, compiles per batch)
     compiled_step: bool = False  # torch.compile collision, goal, reward and sensing of each step
     # The paper's 19-D observation; components: usv_rl.transforms.
@@ -456,6 +461,8 @@ class USVEnv(EnvBase):
         if self.env_cfg.start_heading_jitter_deg > 0:
             noise = torch.rand(n, generator=self.rng, device=self.device) * 2 - 1
             heading = heading + noise * math.radians(self.env_cfg.start_heading_jitter_deg)
+        if self.env_cfg.start_anywhere_fraction > 0:
+            start, heading = self._anywhere_starts(start, heading)
         self._xy = tuple(merge(start, self._position).T.contiguous())
         self._heading = merge(wrap_angle(heading), self._heading)
         self._nu = merge(torch.zeros_like(self._nu), self._nu)
@@ -490,6 +497,40 @@ class USVEnv(EnvBase):
         done = torch.zeros(n, 1, dtype=torch.bool, device=self.device)
         out.update({"done": done, "terminated": done.clone(), "truncated": done.clone()})
         return out
+
+    def _anywhere_starts(
+        self, start: torch.Tensor, heading: torch.Tensor, candidates: int = 32
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """``env.start_anywhere_fraction`` of the boats [N] moved to a uniform free position
+        (the first of ``candidates`` draws clear of obstacles, border and goal by
+        ``env.start_clearance_cells``; none clear: the map's start) with a uniform heading."""
+        n, c = start.shape[0], self.env_cfg.start_clearance_cells
+        width, height = self.map_size_cells
+        gen, dev = self.rng, self.device
+        low = torch.tensor([c, c], device=dev)
+        span = torch.tensor([width - 2 * c, height - 2 * c], device=dev).clamp(min=0)
+        points = low + torch.rand(n, candidates, 2, generator=gen, device=dev) * span
+        rects = self._pool_rects[self.map_index]  # [N, R, 4]: x0, y0, x1, y1
+        px, py = points[..., 0, None], points[..., 1, None]  # [N, K, 1]
+        inside = (
+            (px > rects[:, None, :, 0] - c)
+            & (px < rects[:, None, :, 2] + c)
+            & (py > rects[:, None, :, 1] - c)
+            & (py < rects[:, None, :, 3] + c)
+            & self._pool_mask[self.map_index][:, None, :]
+        ).any(-1)
+        near_goal = (points - self._goal[:, None]).norm(dim=-1) < c + self.env_cfg.goal_radius_cells
+        free = ~(inside | near_goal)
+        first = free.to(torch.int8).argmax(-1)  # the first free candidate (0 if none)
+        chosen = points[torch.arange(n, device=dev), first]
+        moved = free.any(-1) & (
+            torch.rand(n, generator=gen, device=dev) < self.env_cfg.start_anywhere_fraction
+        )
+        drawn_heading = (torch.rand(n, generator=gen, device=dev) * 2 - 1) * math.pi
+        return (
+            torch.where(moved[:, None], chosen, start),
+            torch.where(moved, drawn_heading, heading),
+        )
 
     def _reset_ships(self, reset: torch.Tensor) -> None:
         """Fresh target ships for the boats of ``reset`` [N], laid out from their starts along

@@ -278,6 +278,7 @@ def evaluation_sets(cfg: Any) -> dict[str, tuple[list, Any]]:
             "env": {
                 "start_jitter_cells": budget.eval_start_jitter_cells,
                 "start_heading_jitter_deg": budget.eval_start_heading_jitter_deg,
+                "start_anywhere_fraction": 0.0,
             },
             "map": {"resample": "fixed"},
         },
@@ -286,7 +287,9 @@ def evaluation_sets(cfg: Any) -> dict[str, tuple[list, Any]]:
     train_maps = [pool[i % len(pool)] for i in range(budget.eval_episodes)]
     sets = {train_set_name(cfg): (train_maps, jittered)}
     if budget.eval_maps > 0:
-        plain = OmegaConf.merge(cfg, {"map": {"resample": "fixed"}})
+        plain = OmegaConf.merge(
+            cfg, {"env": {"start_anywhere_fraction": 0.0}, "map": {"resample": "fixed"}}
+        )
         sets[HELD_OUT] = (held_out_maps(cfg.map, budget.eval_maps, budget.eval_map_seed), plain)
     for case in budget.eval_imazu_cases:
         name = imazu_set_name(case)

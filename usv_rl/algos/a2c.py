@@ -30,12 +30,13 @@ from typing import Any
 import torch
 from tensordict import TensorDictBase
 from torch import nn
-from torchrl.data import TensorSpec
+from torchrl.data import Bounded, TensorSpec
 from torchrl.envs import EnvBase
 from torchrl.modules import ProbabilisticActor, ValueOperator
 from torchrl.objectives import A2CLoss, ClipPPOLoss, ValueEstimators
 
 import usv_rl.algos.common as common
+from usv_rl.algos.correlated_noise import CorrelatedSampling
 from usv_rl.errors import UsvConfigError
 from usv_rl.fields import check_fields, ranged
 
@@ -72,6 +73,9 @@ class OnPolicyConfig(common.ExecutionConfig):
     critic_coef: float = ranged(0.5, ge=0)
     critic_loss: CriticLoss = CriticLoss.l2
     samples_mc_entropy: int = ranged(1, ge=1)  # Monte-Carlo samples for the TanhNormal entropy
+    # exploration: lag-one correlation of the sampling noise (usv_rl.algos.correlated_noise);
+    # 0: a fresh draw every step
+    noise_correlation: float = ranged(0.0, ge=0, lt=1)
     # collection: on-policy, no replay
     total_frames: int = ranged(1_000_000, ge=1)  # frames to train for, unless budget.total_frames
     num_envs: int = ranged(256, ge=1)
@@ -194,14 +198,23 @@ class OnPolicyAgent(common.CollectingAgent):
         self.loss = build_loss(cfg, self.actor, self.critic)
         self.optimizer = make_optimizer(cfg, self.loss)
         self.greedy_policy = common.GreedyPolicy(self.actor)
+        self._policy = self.actor
+        if cfg.noise_correlation > 0:
+            if not isinstance(env.action_spec, Bounded):
+                raise UsvConfigError(
+                    f"algo.noise_correlation: {cfg.noise_correlation} needs a continuous action"
+                    " (env.action_space=continuous); set it to 0 for discrete actions"
+                )
+            self._policy = CorrelatedSampling(self.actor, cfg.noise_correlation)
         self.random_frames = cfg.init_random_frames
         # one gradient step, compiled and under autocast as configured
         self.step = common.accelerated(gradient_step, cfg, self.device)
 
     @property
-    def policy(self) -> ProbabilisticActor:
-        """The stochastic actor (samples under the collector's RANDOM exploration type)."""
-        return self.actor
+    def policy(self) -> ProbabilisticActor | CorrelatedSampling:
+        """The stochastic actor (samples under the collector's RANDOM exploration type), with
+        correlated noise when ``noise_correlation`` > 0."""
+        return self._policy
 
     def learn(self, batch: TensorDictBase, frames: int) -> dict[str, float]:
         """GAE on the batch, then the learner's gradient steps on it."""
