@@ -310,3 +310,44 @@ def test_git_commit(tmp_path: Path) -> None:
         [*git, "log", "-1", "--format=%h"], check=True, capture_output=True, text=True
     ).stdout.strip()
     assert git_commit(tmp_path) == expected
+
+
+def test_a_fetched_checkpoint_is_downloaded_once_and_removed_with_the_process_folder(
+    cfg: LoggerConfig, sandbox: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A run's checkpoint artifact, fetched for a run id this machine has no file of: one
+    download for any number of reads, all in one folder that remove_fetched_checkpoints (run at
+    exit) deletes; a run without the artifact gives None and leaves nothing behind."""
+    import usv_rl.tracking as tracking
+
+    source = sandbox / "made-elsewhere" / "checkpoint.pt"
+    source.parent.mkdir()
+    torch.save({"frames": 123}, source)
+    with make_logger(cfg) as lg:
+        lg.log_artifact(source)
+        with_artifact = lg.run_id
+    with make_logger(cfg) as lg:
+        without = lg.run_id
+    source.unlink()
+
+    downloads = []
+    real = MlflowClient.download_artifacts
+
+    def counting(self, run_id, path, dst_path=None):
+        downloads.append(run_id)
+        return real(self, run_id, path, dst_path)
+
+    monkeypatch.setattr(MlflowClient, "download_artifacts", counting)
+    first = tracking.find_checkpoint(with_artifact, cfg)
+    second = tracking.find_checkpoint(with_artifact, cfg)
+    assert first == second and torch.load(first)["frames"] == 123
+    assert downloads == [with_artifact]
+    folder = tracking.fetched_checkpoints_folder()
+    assert first.is_relative_to(folder)
+    assert tracking.fetch_checkpoint_artifact(cfg, without) is None
+    assert sorted(p.name for p in folder.iterdir()) == [with_artifact]
+    tracking.remove_fetched_checkpoints()
+    assert not folder.exists()
+    third = tracking.find_checkpoint(with_artifact, cfg)  # a fresh folder after removal
+    assert third.is_file() and not third.is_relative_to(folder)
+    tracking.remove_fetched_checkpoints()

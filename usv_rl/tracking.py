@@ -636,7 +636,7 @@ def run_lock_path(cfg: LoggerConfig | DictConfig, run_id: str | None) -> Path | 
 def find_checkpoint(resume: str, cfg: LoggerConfig | DictConfig) -> Path:
     """``resume`` is a checkpoint file, a run folder holding one, or an MLflow run id. A run's
     checkpoint is the file its tag names when this machine has it, else the run's
-    ``checkpoint.pt`` artifact, fetched from the artifact store into a new local folder."""
+    ``checkpoint.pt`` artifact, fetched once per process (:func:`fetch_checkpoint_artifact`)."""
     candidate = Path(str(resume))
     if candidate.is_dir():
         candidate = candidate / CHECKPOINT_NAME
@@ -655,18 +655,43 @@ def find_checkpoint(resume: str, cfg: LoggerConfig | DictConfig) -> Path:
     return fetched
 
 
+# Checkpoints fetched from an artifact store: one folder per process, each run fetched once
+# (a resume reads its checkpoint twice, a table reads many), removed when the process exits.
+_FETCHED: dict[tuple[str, str], Path] = {}
+_FETCH_FOLDER: list[Path] = []
+
+
+def fetched_checkpoints_folder() -> Path:
+    """This process's folder of fetched checkpoints (made on first use, removed at exit)."""
+    if not _FETCH_FOLDER:
+        _FETCH_FOLDER.append(Path(tempfile.mkdtemp(prefix="usv-rl-checkpoints-")))
+        atexit.register(remove_fetched_checkpoints)
+    return _FETCH_FOLDER[0]
+
+
+def remove_fetched_checkpoints() -> None:
+    """Delete the fetched checkpoints of this process (what is loaded stays loaded)."""
+    while _FETCH_FOLDER:
+        shutil.rmtree(_FETCH_FOLDER.pop(), ignore_errors=True)
+    _FETCHED.clear()
+
+
 def fetch_checkpoint_artifact(cfg: LoggerConfig | DictConfig, run_id: str) -> Path | None:
-    """Download run ``run_id``'s ``checkpoint.pt`` artifact into a new temporary folder; None
-    when the run or the artifact is not in the store."""
+    """Run ``run_id``'s ``checkpoint.pt`` artifact, downloaded once per process into
+    :func:`fetched_checkpoints_folder`; None when the run or the artifact is not in the store."""
     mlflow = _import_mlflow()
-    folder = tempfile.mkdtemp(prefix="usv-rl-checkpoint-")
+    uri = resolve_tracking_uri(cfg)
+    known = _FETCHED.get((uri, run_id))
+    if known is not None and known.is_file():
+        return known
+    folder = fetched_checkpoints_folder() / run_id
+    folder.mkdir(exist_ok=True)
     try:
-        path = _client(resolve_tracking_uri(cfg)).download_artifacts(
-            run_id, CHECKPOINT_NAME, folder
-        )
+        path = _client(uri).download_artifacts(run_id, CHECKPOINT_NAME, str(folder))
     except (mlflow.MlflowException, OSError):
         shutil.rmtree(folder, ignore_errors=True)
         return None
+    _FETCHED[(uri, run_id)] = Path(path)
     return Path(path)
 
 
