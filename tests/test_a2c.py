@@ -371,7 +371,7 @@ def correlated_rollout(rho: float, steps: int, boats: int = 4000, reset_at: int 
     torch.manual_seed(0)
     box = Bounded(low=-1.0, high=1.0, shape=(boats, 2))
     actor = a2c.make_actor(small_cfg(init_scale=0.5), OBS_DIM, box)
-    policy = CorrelatedSampling(actor, rho)
+    policy = CorrelatedSampling(actor, rho, "action_log_prob")
     td = TensorDict({"observation": torch.randn(boats, OBS_DIM)}, [boats])
     eps, records = [], []
     for t in range(steps):
@@ -411,3 +411,25 @@ def test_noise_correlation_needs_a_continuous_action(composed):
     cfg = composed("env=discrete5", "algo.noise_correlation=0.9")
     with pytest.raises(UsvConfigError, match="algo.noise_correlation: 0.9"):
         make_agent(cfg.algo, make_env(cfg, batch_size=2))
+
+
+def test_the_collector_carries_the_correlated_noise_from_step_to_step(composed):
+    """Through the real env and collector the noise behind consecutive actions, read back as
+    (atanh(action) - loc) / scale, keeps correlation rho (a collector that dropped the carried
+    noise would sample afresh: correlation 0)."""
+    from usv_rl import make_env
+
+    torch.manual_seed(0)
+    cfg = composed("algo.noise_correlation=0.8", "algo.num_envs=256", "algo.frames_per_batch=4096")
+    env = make_env(cfg, batch_size=256)
+    agent = make_agent(cfg.algo, env)
+    collector = agent.make_collector(env, total_frames=4096)
+    batch = next(iter(collector))
+    collector.shutdown()
+    action = batch["action"].clamp(-1 + 1e-6, 1 - 1e-6)  # the box is [-1, 1]: action = tanh
+    eps = (torch.atanh(action) - batch["loc"]) / batch["scale"]  # [256, 16, 2]
+    assert abs(float(eps.var()) - 1.0) < 0.05
+    fresh = batch["is_init"][:, 1:, 0]
+    now, before = eps[:, 1:][~fresh], eps[:, :-1][~fresh]
+    corr = float((now * before).mean() / (now.square().mean() * before.square().mean()).sqrt())
+    assert abs(corr - 0.8) < 0.1  # ~7,700 strongly correlated pairs: a standard error of ~0.03

@@ -205,7 +205,8 @@ class OnPolicyAgent(common.CollectingAgent):
                     f"algo.noise_correlation: {cfg.noise_correlation} needs a continuous action"
                     " (env.action_space=continuous); set it to 0 for discrete actions"
                 )
-            self._policy = CorrelatedSampling(self.actor, cfg.noise_correlation)
+            log_prob_key = self.loss.tensor_keys.sample_log_prob
+            self._policy = CorrelatedSampling(self.actor, cfg.noise_correlation, log_prob_key)
         self.random_frames = cfg.init_random_frames
         # one gradient step, compiled and under autocast as configured
         self.step = common.accelerated(gradient_step, cfg, self.device)

@@ -32,14 +32,14 @@ EPS_KEY = "_correlated_eps"
 
 class CorrelatedSampling(TensorDictModuleBase):
     """The collector's policy: ``actor``'s TanhNormal sampled with AR(1) noise of lag-one
-    correlation ``rho`` in [0, 1)."""
+    correlation ``rho`` in [0, 1), its log-probability written to ``log_prob_key`` (the key
+    the loss reads)."""
 
-    def __init__(self, actor: ProbabilisticActor, rho: float) -> None:
+    def __init__(self, actor: ProbabilisticActor, rho: float, log_prob_key: str) -> None:
         super().__init__()
         if not 0.0 <= rho < 1.0:
             raise ValueError(f"rho: {rho} must be in [0, 1)")
-        self.actor, self.rho = actor, rho
-        self.log_prob_key = "action_log_prob"
+        self.actor, self.rho, self.log_prob_key = actor, rho, log_prob_key
         self.in_keys = [*actor.in_keys, "is_init"]
         self.out_keys = ["loc", "scale", "action", self.log_prob_key, EPS_KEY]
 
