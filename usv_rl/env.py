@@ -38,7 +38,7 @@ from usv_rl.dynamics import (
 from usv_rl.errors import UsvConfigError
 from usv_rl.fields import as_schema, check_fields, ranged
 from usv_rl.fossen_compiled import fossen_step_to_refs_compiled
-from usv_rl.geometry import ray_lines, rects_by_side
+from usv_rl.geometry import points_in_rects, ray_lines, rects_by_side
 from usv_rl.map_config import Resample, map_pool
 from usv_rl.maps import Map, stack_obstacles
 from usv_rl.rewards import REWARD_TERMS, RewardConfig
@@ -510,15 +510,10 @@ class USVEnv(EnvBase):
         low = torch.tensor([c, c], device=dev)
         span = torch.tensor([width - 2 * c, height - 2 * c], device=dev).clamp(min=0)
         points = low + torch.rand(n, candidates, 2, generator=gen, device=dev) * span
-        rects = self._pool_rects[self.map_index]  # [N, R, 4]: x0, y0, x1, y1
-        px, py = points[..., 0, None], points[..., 1, None]  # [N, K, 1]
-        inside = (
-            (px > rects[:, None, :, 0] - c)
-            & (px < rects[:, None, :, 2] + c)
-            & (py > rects[:, None, :, 1] - c)
-            & (py < rects[:, None, :, 3] + c)
-            & self._pool_mask[self.map_index][:, None, :]
-        ).any(-1)
+        k = candidates  # each boat's rectangles, once per candidate
+        rects = self._pool_rects[self.map_index].repeat_interleave(k, dim=0)
+        mask = self._pool_mask[self.map_index].repeat_interleave(k, dim=0)
+        inside = points_in_rects(points.reshape(n * k, 2), rects, mask, inflate=c).reshape(n, k)
         near_goal = (points - self._goal[:, None]).norm(dim=-1) < c + self.env_cfg.goal_radius_cells
         free = ~(inside | near_goal)
         first = free.to(torch.int8).argmax(-1)  # the first free candidate (0 if none)

@@ -272,24 +272,23 @@ def evaluation_sets(cfg: Any) -> dict[str, tuple[list, Any]]:
     """The maps and env config of each evaluation set: the training map(s), held-out maps, and
     the Imazu cases of ``budget.eval_imazu_cases``."""
     budget = cfg.budget
+    # every set starts at its map's start (no exploring starts) on fixed maps
+    plain = OmegaConf.merge(
+        cfg, {"env": {"start_anywhere_fraction": 0.0}, "map": {"resample": "fixed"}}
+    )
     jittered = OmegaConf.merge(
-        cfg,
+        plain,
         {
             "env": {
                 "start_jitter_cells": budget.eval_start_jitter_cells,
                 "start_heading_jitter_deg": budget.eval_start_heading_jitter_deg,
-                "start_anywhere_fraction": 0.0,
-            },
-            "map": {"resample": "fixed"},
+            }
         },
     )
     pool = map_pool(cfg.map, cfg.map.pool_size, cfg.map.seed)
     train_maps = [pool[i % len(pool)] for i in range(budget.eval_episodes)]
     sets = {train_set_name(cfg): (train_maps, jittered)}
     if budget.eval_maps > 0:
-        plain = OmegaConf.merge(
-            cfg, {"env": {"start_anywhere_fraction": 0.0}, "map": {"resample": "fixed"}}
-        )
         sets[HELD_OUT] = (held_out_maps(cfg.map, budget.eval_maps, budget.eval_map_seed), plain)
     for case in budget.eval_imazu_cases:
         name = imazu_set_name(case)

@@ -665,6 +665,7 @@ def fetched_checkpoints_folder() -> Path:
     """This process's folder of fetched checkpoints (made on first use, removed at exit)."""
     if not _FETCH_FOLDER:
         _FETCH_FOLDER.append(Path(tempfile.mkdtemp(prefix="usv-rl-checkpoints-")))
+        atexit.unregister(remove_fetched_checkpoints)  # registered once, whatever was removed
         atexit.register(remove_fetched_checkpoints)
     return _FETCH_FOLDER[0]
 
