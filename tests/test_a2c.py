@@ -257,10 +257,34 @@ def test_greedy_is_deterministic_and_stochastic_stays_valid(spec):
 
 def test_lr_annealing():
     cfg = small_cfg(anneal_lr=True, lr=1e-3, lr_annealing_frames=1000)
-    assert a2c.learning_rate(cfg, 0) == pytest.approx(1e-3)
-    assert a2c.learning_rate(cfg, 250) == pytest.approx(0.75e-3)
-    assert a2c.learning_rate(cfg, 5000) == 0.0
-    assert a2c.learning_rate(small_cfg(), 5000) == pytest.approx(1e-3)
+    assert a2c.learning_rates(cfg, 0) == pytest.approx((1e-3, 1e-3))
+    assert a2c.learning_rates(cfg, 250) == pytest.approx((0.75e-3, 0.75e-3))
+    assert a2c.learning_rates(cfg, 5000) == (0.0, 0.0)
+    assert a2c.learning_rates(small_cfg(), 5000) == pytest.approx((1e-3, 1e-3))
+    own = small_cfg(anneal_lr=True, lr=1e-3, actor_lr=1e-4, lr_annealing_frames=1000)
+    assert a2c.learning_rates(own, 250) == pytest.approx((0.75e-4, 0.75e-3))
+
+
+def test_actor_lr_moves_only_the_actor_at_its_own_rate():
+    """With ``actor_lr``, the first Adam step moves each actor parameter by at most that rate
+    (Adam's first step is lr * sign(grad)) and each critic parameter by at most ``lr``."""
+    from usv_rl.algos.a2c import make_critic, make_loss, make_optimizer
+
+    cfg = small_cfg(lr=1e-3, actor_lr=1e-5)
+    actor, critic = a2c.make_actor(cfg, OBS_DIM, BOX), make_critic(cfg, OBS_DIM)
+    loss = make_loss(cfg, actor, critic)
+    optimizer = make_optimizer(cfg, loss)
+    assert [g["lr"] for g in optimizer.param_groups] == [1e-5, 1e-3]
+    before_actor = [p.detach().clone() for p in actor.parameters()]
+    before_critic = [p.detach().clone() for p in critic.parameters()]
+    batch = a2c.compute_advantage(loss, hand_trajectory())
+    a2c.gradient_step(batch, loss, optimizer, cfg)
+    pairs = zip(actor.parameters(), before_actor, strict=True)
+    actor_moves = [(p.detach() - b).abs().max() for p, b in pairs]
+    pairs = zip(critic.parameters(), before_critic, strict=True)
+    critic_moves = [(p.detach() - b).abs().max() for p, b in pairs]
+    assert max(actor_moves) <= 1e-5 * 1.001 and max(actor_moves) > 0.5e-5
+    assert max(critic_moves) <= 1e-3 * 1.001 and max(critic_moves) > 0.5e-3
 
 
 # --------------------------------------------------------------------------- the real env
@@ -322,7 +346,7 @@ def test_random_warmup_batches_are_not_learned(composed):
     agent, batch, _ = agent_and_batch(composed, "discrete5")
     agent.random_frames = 32
     before = [p.detach().clone() for p in agent.loss.parameters()]
-    assert set(agent.learn(batch, frames=32)) == {"lr"}  # frames 16..31: random policy
+    assert set(agent.learn(batch, frames=32)) == {"lr", "actor_lr"}  # frames 16..31: random
     assert all(torch.equal(b, a) for b, a in zip(before, agent.loss.parameters(), strict=True))
     assert "loss_objective" in agent.learn(batch, frames=48)  # frames 32..47: the policy's
 
@@ -350,6 +374,31 @@ def test_state_dict_round_trip(composed):
         torch.testing.assert_close(p, q)
 
 
+def test_a_checkpoint_with_one_optimiser_group_still_loads():
+    """Checkpoints saved before ``actor_lr`` hold one Adam group over actor then critic."""
+    from usv_rl.algos.a2c import make_critic, make_loss
+
+    cfg = small_cfg()
+    actor, critic = a2c.make_actor(cfg, OBS_DIM, BOX), make_critic(cfg, OBS_DIM)
+    loss = make_loss(cfg, actor, critic)
+    old = torch.optim.Adam(loss.parameters(), lr=cfg.lr)  # the one group of before
+    batch = a2c.compute_advantage(loss, hand_trajectory())
+    a2c.gradient_step(batch, loss, old, cfg)
+    saved = {"loss": loss.state_dict(), "optimizer": old.state_dict()}
+
+    class Env:  # what OnPolicyAgent reads of an env
+        device = torch.device("cpu")
+        observation_spec = {"observation": Bounded(low=-1.0, high=1.0, shape=(3, OBS_DIM))}
+        action_spec = BOX
+
+    agent = A2CAgent(cfg, Env())
+    agent.load_state_dict(saved)
+    moments = [agent.optimizer.state[p]["exp_avg"] for p in agent.loss.parameters()]
+    expected = [old.state[p]["exp_avg"] for p in loss.parameters()]
+    for mine, theirs in zip(moments, expected, strict=True):
+        torch.testing.assert_close(mine, theirs)
+
+
 def test_greedy_evaluation_runs(composed):
     from usv_rl import make_env
     from usv_rl.evaluation import run_episodes
@@ -362,6 +411,32 @@ def test_greedy_evaluation_runs(composed):
     assert (first["steps"] <= 5).all()
     for i in range(2):
         assert (first["trajectories"][i] == second["trajectories"][i]).all()
+
+
+@pytest.mark.parametrize("policy_scale", ["state", "learned", "fixed"])
+def test_policy_scale_is_per_state_learned_or_constant(policy_scale):
+    """``state``: the scale varies with the observation and trains; ``learned``: one trained
+    number per action dimension, ``init_scale`` at first; ``fixed``: ``init_scale`` always."""
+    torch.manual_seed(0)
+    cfg = small_cfg(init_scale=0.2, policy_scale=policy_scale)
+    actor = a2c.make_actor(cfg, OBS_DIM, BOX)
+    td = actor(TensorDict({"observation": torch.randn(3, OBS_DIM)}, [3]))
+    scale = td["scale"]
+    assert scale.shape == (3, 2)
+    if policy_scale == "state":
+        assert not torch.allclose(scale[0], scale[1])
+    else:
+        torch.testing.assert_close(scale, torch.full((3, 2), 0.2))
+    scale_params = [p for name, p in actor.named_parameters() if "scale" in name]
+    if policy_scale == "fixed":  # a constant: nothing of the actor moves it
+        assert scale_params == [] and not scale.requires_grad
+        return
+    scale.sum().backward()
+    if policy_scale == "learned":
+        assert len(scale_params) == 1 and scale_params[0].shape == (2,)
+        assert scale_params[0].grad.abs().min() > 0
+    else:  # the network's last layer makes it
+        assert scale_params == [] and scale.requires_grad
 
 
 def correlated_rollout(rho: float, steps: int, boats: int = 4000, reset_at: int | None = None):

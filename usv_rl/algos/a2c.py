@@ -60,8 +60,12 @@ class OnPolicyConfig(common.ExecutionConfig):
     activation: common.Activation = common.Activation.tanh
     init_scale: float = ranged(0.3, gt=0)  # policy std (before tanh) where the scale output is 0
     min_scale: float = ranged(1e-4, gt=0)  # lower bound of that std
+    # the scale: an output of the network (state), one learned number per action dimension for
+    # every state (learned), or init_scale throughout (fixed)
+    policy_scale: common.PolicyScale = common.PolicyScale.state
     # optimisation: one Adam over actor and critic
     lr: float = ranged(1e-3, gt=0)  # the paper's learning rate (section 3.2.3)
+    actor_lr: float | None = ranged(None, gt=0)  # the actor's own rate; None: lr for both
     anneal_lr: bool = False  # decay lr linearly to 0 over lr_annealing_frames
     lr_annealing_frames: int = ranged(1_000_000, ge=1)
     max_grad_norm: float | None = ranged(0.5, gt=0)  # L2 clip over all parameters; None: none
@@ -102,7 +106,7 @@ class A2CConfig(OnPolicyConfig):
 
 def make_actor(cfg: OnPolicyConfig, obs_dim: int, action_spec: TensorSpec) -> ProbabilisticActor:
     """pi(a|s): TanhNormal on a Bounded action spec, Categorical on a Categorical one."""
-    return common.make_stochastic_actor(cfg, obs_dim, action_spec, "A2C")
+    return common.make_stochastic_actor(cfg, obs_dim, action_spec, "A2C", cfg.policy_scale)
 
 
 def make_critic(cfg: OnPolicyConfig, obs_dim: int) -> ValueOperator:
@@ -148,15 +152,21 @@ def compute_advantage(loss: A2CLoss | ClipPPOLoss, batch: TensorDictBase) -> Ten
 
 
 def make_optimizer(cfg: OnPolicyConfig, loss: A2CLoss | ClipPPOLoss) -> torch.optim.Adam:
-    """One Adam over the actor's and the critic's parameters."""
-    return torch.optim.Adam(loss.parameters(), lr=cfg.lr)
+    """One Adam over two parameter groups: the actor's (``actor_lr``, or ``lr`` when None) and
+    the rest, the critic's (``lr``)."""
+    actor_ids = {id(p) for p in loss.actor_network_params.values(True, True)}
+    actor = [p for p in loss.parameters() if id(p) in actor_ids]
+    critic = [p for p in loss.parameters() if id(p) not in actor_ids]
+    rates = learning_rates(cfg, frames=0)
+    return torch.optim.Adam([{"params": actor, "lr": rates[0]}, {"params": critic, "lr": rates[1]}])
 
 
-def learning_rate(cfg: OnPolicyConfig, frames: int) -> float:
-    """``lr``, or with ``anneal_lr`` decayed linearly to 0 at ``lr_annealing_frames``."""
-    if not cfg.anneal_lr:
-        return cfg.lr
-    return cfg.lr * max(0.0, 1.0 - frames / cfg.lr_annealing_frames)
+def learning_rates(cfg: OnPolicyConfig, frames: int) -> tuple[float, float]:
+    """The actor's and the critic's rates after ``frames``: ``actor_lr`` (or ``lr``) and
+    ``lr``, with ``anneal_lr`` both decayed linearly to 0 at ``lr_annealing_frames``."""
+    factor = max(0.0, 1.0 - frames / cfg.lr_annealing_frames) if cfg.anneal_lr else 1.0
+    actor_lr = cfg.lr if cfg.actor_lr is None else cfg.actor_lr
+    return actor_lr * factor, cfg.lr * factor
 
 
 def gradient_step(
@@ -219,10 +229,10 @@ class OnPolicyAgent(common.CollectingAgent):
 
     def learn(self, batch: TensorDictBase, frames: int) -> dict[str, float]:
         """GAE on the batch, then the learner's gradient steps on it."""
-        lr = learning_rate(self.cfg, frames)
-        for group in self.optimizer.param_groups:
+        rates = learning_rates(self.cfg, frames)
+        for group, lr in zip(self.optimizer.param_groups, rates, strict=True):
             group["lr"] = lr
-        stats = {"lr": lr}
+        stats = {"lr": rates[1], "actor_lr": rates[0]}
         if frames - batch.numel() < self.random_frames:  # collected by the random policy
             return stats
         # the transition, and the behaviour policy's log-probability (PPO's ratio reads it)
@@ -244,7 +254,18 @@ class OnPolicyAgent(common.CollectingAgent):
     def load_state_dict(self, state: Mapping[str, Any]) -> None:
         """Restore what :meth:`state_dict` saved."""
         self.loss.load_state_dict(state["loss"])
-        self.optimizer.load_state_dict(state["optimizer"])
+        optimizer = state["optimizer"]
+        if len(optimizer["param_groups"]) == 1:  # saved before the actor had a group of its own
+            (group,) = optimizer["param_groups"]
+            split = len(self.optimizer.param_groups[0]["params"])
+            optimizer = {
+                "state": optimizer["state"],
+                "param_groups": [
+                    {**group, "params": group["params"][:split]},
+                    {**group, "params": group["params"][split:]},
+                ],
+            }
+        self.optimizer.load_state_dict(optimizer)
 
 
 class A2CAgent(OnPolicyAgent):

@@ -10,7 +10,12 @@ from typing import Any
 
 import torch
 from tensordict import TensorDictBase
-from tensordict.nn import NormalParamExtractor, TensorDictModule, TensorDictModuleBase
+from tensordict.nn import (
+    AddStateIndependentNormalScale,
+    NormalParamExtractor,
+    TensorDictModule,
+    TensorDictModuleBase,
+)
 from torch import nn
 from torchrl.collectors import Collector, MultiSyncCollector
 from torchrl.data import Bounded, Categorical, TensorSpec
@@ -44,6 +49,14 @@ class Activation(StrEnum):
 
 
 ACTIVATIONS = {Activation.relu: nn.ReLU, Activation.tanh: nn.Tanh, Activation.elu: nn.ELU}
+
+
+class PolicyScale(StrEnum):
+    """Where a TanhNormal policy's scale (its std before the tanh) comes from."""
+
+    state = "state"  # a second output of the policy network: it may differ from state to state
+    learned = "learned"  # one learned parameter per action dimension, the same in every state
+    fixed = "fixed"  # init_scale throughout, never learned
 
 
 def mlp(hidden_sizes: Sequence[int], activation: Activation, in_features: int, out: int) -> MLP:
@@ -95,25 +108,38 @@ def action_bounds(action_spec: TensorSpec, learner: str) -> tuple[torch.Tensor, 
 
 
 def make_stochastic_actor(
-    cfg: Any, obs_dim: int, action_spec: TensorSpec, learner: str
+    cfg: Any, obs_dim: int, action_spec: TensorSpec, learner: str, policy_scale: PolicyScale
 ) -> ProbabilisticActor:
     """pi(a|s) of the stochastic learners (A2C, PPO, SAC) from ``cfg.hidden_sizes``,
     ``activation``, ``init_scale`` and ``min_scale``.
 
-    * ``Bounded`` (``env.action_space=continuous``): MLP -> (loc, scale) with
-      ``NormalParamExtractor`` (scale through a biased softplus, ``init_scale`` where the network
-      outputs 0) -> ``TanhNormal`` squashed onto the action box; its deterministic action is
-      ``tanh(loc)`` mapped onto the box.
+    * ``Bounded`` (``env.action_space=continuous``): MLP -> loc, and a scale through a biased
+      softplus (``init_scale`` where its input is 0, at least ``min_scale``): an MLP output
+      (``NormalParamExtractor``) for ``policy_scale=state``, a parameter or a constant of
+      TorchRL's ``AddStateIndependentNormalScale`` for ``learned`` or ``fixed``; then
+      ``TanhNormal`` squashed onto the action box. Its deterministic action is ``tanh(loc)``
+      mapped onto the box.
     * ``Categorical`` (``env=discrete5``): MLP -> logits -> a categorical over the indices; its
       deterministic action is the argmax.
     """
     if isinstance(action_spec, Bounded):
         low, high = action_bounds(action_spec, learner)
         scale_mapping = f"biased_softplus_{cfg.init_scale!r}_{cfg.min_scale!r}"
-        net = nn.Sequential(
-            mlp(cfg.hidden_sizes, cfg.activation, obs_dim, 2 * low.numel()),
-            NormalParamExtractor(scale_mapping=scale_mapping, scale_lb=cfg.min_scale),
-        )
+        if PolicyScale(policy_scale) == PolicyScale.state:
+            net = nn.Sequential(
+                mlp(cfg.hidden_sizes, cfg.activation, obs_dim, 2 * low.numel()),
+                NormalParamExtractor(scale_mapping=scale_mapping, scale_lb=cfg.min_scale),
+            )
+        else:
+            net = nn.Sequential(
+                mlp(cfg.hidden_sizes, cfg.activation, obs_dim, low.numel()),
+                AddStateIndependentNormalScale(
+                    low.shape,
+                    scale_mapping=scale_mapping,
+                    scale_lb=cfg.min_scale,
+                    make_param=PolicyScale(policy_scale) == PolicyScale.learned,
+                ),
+            )
         module = TensorDictModule(net, in_keys=["observation"], out_keys=["loc", "scale"])
         return ProbabilisticActor(
             module,

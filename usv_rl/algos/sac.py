@@ -115,7 +115,9 @@ class SACAgent(replay.OffPolicyAgent):
     def __init__(self, cfg: SACConfig, env: EnvBase) -> None:
         self.cfg, self.device = cfg, env.device
         obs_dim = env.observation_spec["observation"].shape[-1]
-        self.actor = common.make_stochastic_actor(cfg, obs_dim, env.action_spec, "SAC")
+        self.actor = common.make_stochastic_actor(
+            cfg, obs_dim, env.action_spec, "SAC", common.PolicyScale.state
+        )
         self.actor.to(self.device)
         critic = ddpg.make_critic(cfg, obs_dim, env.action_spec.shape[-1]).to(self.device)
         self.policy = self.actor  # samples under the collector's RANDOM exploration type
