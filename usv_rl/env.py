@@ -510,10 +510,9 @@ class USVEnv(EnvBase):
         low = torch.tensor([c, c], device=dev)
         span = torch.tensor([width - 2 * c, height - 2 * c], device=dev).clamp(min=0)
         points = low + torch.rand(n, candidates, 2, generator=gen, device=dev) * span
-        k = candidates  # each boat's rectangles, once per candidate
-        rects = self._pool_rects[self.map_index].repeat_interleave(k, dim=0)
-        mask = self._pool_mask[self.map_index].repeat_interleave(k, dim=0)
-        inside = points_in_rects(points.reshape(n * k, 2), rects, mask, inflate=c).reshape(n, k)
+        rects = self._pool_rects[self.map_index][:, None]  # [N, 1, R, 4]: for every candidate
+        mask = self._pool_mask[self.map_index][:, None]
+        inside = points_in_rects(points, rects, mask, inflate=c)  # [N, K]
         near_goal = (points - self._goal[:, None]).norm(dim=-1) < c + self.env_cfg.goal_radius_cells
         free = ~(inside | near_goal)
         first = free.to(torch.int8).argmax(-1)  # the first free candidate (0 if none)

@@ -278,8 +278,9 @@ def segment_hits_sides(
 def points_in_rects(
     p: torch.Tensor, rects: torch.Tensor, mask: torch.Tensor, inflate: float = 0.0
 ) -> torch.Tensor:
-    """Bool [N]: the point lies in a closed rectangle grown by `inflate` on every side."""
-    x, y = p[:, None, 0], p[:, None, 1]
+    """Bool [...]: the point lies in a closed rectangle grown by `inflate` on every side (points
+    [..., 2] against rectangles [..., R, 4] and mask [..., R] that broadcast with them)."""
+    x, y = p[..., None, 0], p[..., None, 1]
     inside = (
         (x >= rects[..., 0] - inflate)
         & (x <= rects[..., 2] + inflate)

@@ -125,7 +125,8 @@ def make_stochastic_actor(
     if isinstance(action_spec, Bounded):
         low, high = action_bounds(action_spec, learner)
         scale_mapping = f"biased_softplus_{cfg.init_scale!r}_{cfg.min_scale!r}"
-        if PolicyScale(policy_scale) == PolicyScale.state:
+        policy_scale = PolicyScale(policy_scale)
+        if policy_scale == PolicyScale.state:
             net = nn.Sequential(
                 mlp(cfg.hidden_sizes, cfg.activation, obs_dim, 2 * low.numel()),
                 NormalParamExtractor(scale_mapping=scale_mapping, scale_lb=cfg.min_scale),
@@ -137,7 +138,7 @@ def make_stochastic_actor(
                     low.shape,
                     scale_mapping=scale_mapping,
                     scale_lb=cfg.min_scale,
-                    make_param=PolicyScale(policy_scale) == PolicyScale.learned,
+                    make_param=policy_scale == PolicyScale.learned,
                 ),
             )
         module = TensorDictModule(net, in_keys=["observation"], out_keys=["loc", "scale"])
