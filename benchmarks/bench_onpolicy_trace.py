@@ -1,6 +1,7 @@
 """What an on-policy learner's first batches do: per batch, the mean steering action, the
-policy's loc and scale (first action dimension, before tanh), the turns so far and the mean
-of every reward term.
+policy's loc and scale (first action dimension, before tanh), the turns so far, the mean
+of every reward term and the critic's mean value against its GAE target (in the learner's
+reward units: ``algo.reward_scale`` times the env's).
 
     python benchmarks/bench_onpolicy_trace.py [--batches 30] [overrides ...]
 
@@ -37,7 +38,7 @@ def main() -> None:
     collector = agent.make_collector(env, total_frames=cfg.algo.frames_per_batch * args.batches)
     rows = []
     for i, batch in enumerate(tqdm(collector, total=args.batches, leave=False, mininterval=5)):
-        agent.learn(batch, (i + 1) * batch.numel())
+        stats = agent.learn(batch, (i + 1) * batch.numel())
         terms = batch["next", "reward_terms"]
         row = {
             "batch": i,
@@ -47,6 +48,8 @@ def main() -> None:
             "turns": float(batch["next", "turns"].float().mean()),
             "reward": float(batch["next", "reward"].mean()),
             **{f"r_{k}": float(terms[k].mean()) for k in terms.keys()},  # noqa: SIM118
+            # the learner's: the critic's mean value against its GAE target, and |advantage|
+            **{k: stats[k] for k in ("value", "value_target", "advantage_abs") if k in stats},
         }
         rows.append(row)
         tqdm.write(" ".join(f"{k}={v:.3g}" for k, v in row.items()))

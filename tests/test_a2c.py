@@ -304,7 +304,7 @@ def test_the_a2c_option_is_the_schema_defaults(composed):
     assert OmegaConf.to_object(cfg.algo) == A2CConfig()
 
 
-def agent_and_batch(composed, env_group: str, seed: int = 0):
+def agent_and_batch(composed, env_group: str, *overrides: str, seed: int = 0):
     """An A2CAgent (small nets, 4 boats) on the real env and one 16-frame batch it collected."""
     from usv_rl import make_env
 
@@ -313,6 +313,7 @@ def agent_and_batch(composed, env_group: str, seed: int = 0):
         "algo.hidden_sizes=[16,16]",
         "algo.num_envs=4",
         "algo.frames_per_batch=16",
+        *overrides,
     )
     torch.manual_seed(seed)
     env = make_env(cfg, batch_size=4, seed=seed)
@@ -340,6 +341,30 @@ def test_learn_on_real_env_batch(composed, env_group):
     assert all(isinstance(v, float) and math.isfinite(v) for v in stats.values())
     assert all(not torch.equal(b, a) for b, a in zip(before, after, strict=True))
     assert "advantage" not in batch  # the caller's batch is left as it was
+
+
+def test_reward_scale_multiplies_the_rewards_gae_sees(composed):
+    agent, batch, _ = agent_and_batch(composed, "kinematic", "algo.reward_scale=0.1")
+    rewards = batch["next", "reward"].clone()
+    assert rewards.abs().sum() > 0
+    cfg, targets = agent.cfg, []
+    for boat in range(batch.shape[0]):
+        td = batch[boat : boat + 1]
+        flat = lambda key, td=td: td["next", key].flatten().float().tolist()  # noqa: E731
+        values = state_values(agent.critic, td["observation"])
+        advantages = hand_gae(
+            values,
+            state_values(agent.critic, td["next", "observation"]),
+            [0.1 * r for r in flat("reward")],
+            flat("done"),
+            flat("terminated"),
+            cfg.gamma,
+            cfg.gae_lambda,
+        )
+        targets += [a + v for a, v in zip(advantages, values, strict=True)]
+    stats = agent.learn(batch, frames=16)
+    assert stats["value_target"] == pytest.approx(sum(targets) / len(targets), rel=1e-5)
+    assert torch.equal(batch["next", "reward"], rewards)  # the logged rewards stay the env's
 
 
 def test_random_warmup_batches_are_not_learned(composed):
@@ -437,6 +462,41 @@ def test_policy_scale_is_per_state_learned_or_constant(policy_scale):
         assert scale_params[0].grad.abs().min() > 0
     else:  # the network's last layer makes it
         assert scale_params == [] and scale.requires_grad
+
+
+@pytest.mark.parametrize("loc_bound", [None, 1.5])
+def test_loc_bound_keeps_the_rudder_and_the_samples_off_saturation(loc_bound):
+    """A network whose loc is 50: unbounded, every action is the box's edge; with
+    ``loc_bound=1.5`` the greedy action is tanh(1.5) and samples still spread around it, from
+    the actor and from correlated sampling alike."""
+    from usv_rl.algos.correlated_noise import CorrelatedSampling
+
+    torch.manual_seed(0)
+    boats = 2000
+    box = Bounded(low=-1.0, high=1.0, shape=(boats, 2))
+    cfg = small_cfg(policy_scale="fixed", init_scale=0.3, loc_bound=loc_bound)
+    actor = a2c.make_actor(cfg, OBS_DIM, box)
+    with torch.no_grad():
+        last = [m for m in actor.modules() if isinstance(m, torch.nn.Linear)][-1]
+        last.weight.zero_()
+        last.bias.fill_(50.0)
+    obs = TensorDict({"observation": torch.randn(boats, OBS_DIM)}, [boats])
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        greedy = actor(obs.clone())["action"]
+    sampled = actor(obs.clone())["action"]
+    td = obs.clone()
+    td["is_init"] = torch.ones(boats, 1, dtype=torch.bool)
+    correlated = CorrelatedSampling(actor, 0.9, "action_log_prob")(td)["action"]
+    if loc_bound is None:
+        torch.testing.assert_close(greedy, torch.ones(boats, 2))
+        assert float(sampled.std()) < 1e-6
+        return
+    torch.testing.assert_close(greedy, torch.full((boats, 2), math.tanh(1.5)))
+    for actions in (sampled, correlated):  # tanh(1.5 + 0.3 eps): mean and spread by hand
+        eps = torch.randn(200_000, generator=torch.Generator().manual_seed(1))
+        hand = torch.tanh(1.5 + 0.3 * eps)
+        assert abs(float(actions.mean()) - float(hand.mean())) < 0.005
+        assert abs(float(actions.std()) - float(hand.std())) < 0.005
 
 
 def correlated_rollout(rho: float, steps: int, boats: int = 4000, reset_at: int | None = None):

@@ -22,7 +22,9 @@ def small_cfg(**overrides) -> SACConfig:
 
 
 def build(cfg: SACConfig):
-    actor = common.make_stochastic_actor(cfg, OBS_DIM, ACTION_SPEC, "SAC", common.PolicyScale.state)
+    actor = common.make_stochastic_actor(
+        cfg, OBS_DIM, ACTION_SPEC, "SAC", common.PolicyScale.state, None
+    )
     critic = ddpg.make_critic(cfg, OBS_DIM, ACT_DIM)
     loss = sac.make_loss(cfg, actor, critic, ACTION_SPEC)
     with torch.no_grad():

@@ -63,6 +63,9 @@ class OnPolicyConfig(common.ExecutionConfig):
     # the scale: an output of the network (state), one learned number per action dimension for
     # every state (learned), or init_scale throughout (fixed)
     policy_scale: common.PolicyScale = common.PolicyScale.state
+    # the loc before tanh kept within +-loc_bound (loc_bound * tanh(loc / loc_bound)), so that a
+    # policy cannot saturate its rudder out of reach of its own noise; None: unbounded
+    loc_bound: float | None = ranged(None, gt=0)
     # optimisation: one Adam over actor and critic
     lr: float = ranged(1e-3, gt=0)  # the paper's learning rate (section 3.2.3)
     actor_lr: float | None = ranged(None, gt=0)  # the actor's own rate; None: lr for both
@@ -71,6 +74,9 @@ class OnPolicyConfig(common.ExecutionConfig):
     max_grad_norm: float | None = ranged(0.5, gt=0)  # L2 clip over all parameters; None: none
     # loss
     gamma: float = ranged(0.99, gt=0, le=1)
+    # rewards are multiplied by this before GAE, so that the critic regresses values of a few
+    # units rather than hundreds (the optimal policy does not change); returns log unscaled
+    reward_scale: float = ranged(1.0, gt=0)
     gae_lambda: float = ranged(0.95, gt=0, le=1)
     normalize_advantage: bool = True  # standardise the advantages of each batch
     entropy_coef: float = ranged(0.001, ge=0)
@@ -106,7 +112,9 @@ class A2CConfig(OnPolicyConfig):
 
 def make_actor(cfg: OnPolicyConfig, obs_dim: int, action_spec: TensorSpec) -> ProbabilisticActor:
     """pi(a|s): TanhNormal on a Bounded action spec, Categorical on a Categorical one."""
-    return common.make_stochastic_actor(cfg, obs_dim, action_spec, "A2C", cfg.policy_scale)
+    return common.make_stochastic_actor(
+        cfg, obs_dim, action_spec, "A2C", cfg.policy_scale, cfg.loc_bound
+    )
 
 
 def make_critic(cfg: OnPolicyConfig, obs_dim: int) -> ValueOperator:
@@ -237,7 +245,10 @@ class OnPolicyAgent(common.CollectingAgent):
             return stats
         # the transition, and the behaviour policy's log-probability (PPO's ratio reads it)
         keys = (*common.TRANSITION_KEYS, self.loss.tensor_keys.sample_log_prob)
-        data = compute_advantage(self.loss, batch.select(*keys))
+        data = batch.select(*keys)
+        if self.cfg.reward_scale != 1.0:  # a new entry of this selection; the batch keeps its own
+            data["next", "reward"] = data["next", "reward"] * self.cfg.reward_scale
+        data = compute_advantage(self.loss, data)
         stats["advantage_abs"] = float(data["advantage"].abs().mean())
         stats["value"] = float(data["state_value"].mean())
         stats["value_target"] = float(data["value_target"].mean())

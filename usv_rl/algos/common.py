@@ -108,7 +108,12 @@ def action_bounds(action_spec: TensorSpec, learner: str) -> tuple[torch.Tensor, 
 
 
 def make_stochastic_actor(
-    cfg: Any, obs_dim: int, action_spec: TensorSpec, learner: str, policy_scale: PolicyScale
+    cfg: Any,
+    obs_dim: int,
+    action_spec: TensorSpec,
+    learner: str,
+    policy_scale: PolicyScale,
+    loc_bound: float | None,
 ) -> ProbabilisticActor:
     """pi(a|s) of the stochastic learners (A2C, PPO, SAC) from ``cfg.hidden_sizes``,
     ``activation``, ``init_scale`` and ``min_scale``.
@@ -117,8 +122,10 @@ def make_stochastic_actor(
       softplus (``init_scale`` where its input is 0, at least ``min_scale``): an MLP output
       (``NormalParamExtractor``) for ``policy_scale=state``, a parameter or a constant of
       TorchRL's ``AddStateIndependentNormalScale`` for ``learned`` or ``fixed``; then
-      ``TanhNormal`` squashed onto the action box. Its deterministic action is ``tanh(loc)``
-      mapped onto the box.
+      ``TanhNormal`` squashed onto the action box. With ``loc_bound`` the loc is first mapped
+      to ``loc_bound * tanh(loc / loc_bound)`` (TorchRL's ``tanh_loc``), so that it can never
+      saturate the rudder beyond ``tanh(loc_bound)`` and samples around it always differ. Its
+      deterministic action is ``tanh(loc)`` mapped onto the box.
     * ``Categorical`` (``env=discrete5``): MLP -> logits -> a categorical over the indices; its
       deterministic action is the argmax.
     """
@@ -147,7 +154,12 @@ def make_stochastic_actor(
             in_keys=["loc", "scale"],
             spec=Bounded(low=low, high=high, shape=low.shape),
             distribution_class=TanhNormal,
-            distribution_kwargs={"low": low, "high": high, "tanh_loc": False},
+            distribution_kwargs={
+                "low": low,
+                "high": high,
+                "tanh_loc": loc_bound is not None,
+                **({} if loc_bound is None else {"upscale": loc_bound}),
+            },
             return_log_prob=True,
             default_interaction_type=ExplorationType.RANDOM,
         )

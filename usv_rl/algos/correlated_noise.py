@@ -46,8 +46,8 @@ class CorrelatedSampling(TensorDictModuleBase):
     @torch.no_grad()
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         """Write the action, its log-probability and the carried noise."""
-        dist = self.actor.get_dist(tensordict)  # also writes loc and scale
-        loc, scale = tensordict["loc"], tensordict["scale"]
+        dist = self.actor.get_dist(tensordict)  # also writes the network's loc and scale
+        loc, scale = dist.loc, dist.scale  # the distribution's: its loc is bounded (loc_bound)
         fresh = torch.randn(loc.shape, device=loc.device)  # the global generator, as the actor's
         prev = tensordict.get(EPS_KEY, None)
         if prev is None:

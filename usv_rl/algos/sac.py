@@ -116,7 +116,7 @@ class SACAgent(replay.OffPolicyAgent):
         self.cfg, self.device = cfg, env.device
         obs_dim = env.observation_spec["observation"].shape[-1]
         self.actor = common.make_stochastic_actor(
-            cfg, obs_dim, env.action_spec, "SAC", common.PolicyScale.state
+            cfg, obs_dim, env.action_spec, "SAC", common.PolicyScale.state, loc_bound=None
         )
         self.actor.to(self.device)
         critic = ddpg.make_critic(cfg, obs_dim, env.action_spec.shape[-1]).to(self.device)
