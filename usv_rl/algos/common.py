@@ -123,8 +123,8 @@ def make_stochastic_actor(
       (``NormalParamExtractor``) for ``policy_scale=state``, a parameter or a constant of
       TorchRL's ``AddStateIndependentNormalScale`` for ``learned`` or ``fixed``; then
       ``TanhNormal`` squashed onto the action box. With ``loc_bound`` the loc is first mapped
-      to ``loc_bound * tanh(loc / loc_bound)`` (TorchRL's ``tanh_loc``), so that it can never
-      saturate the rudder beyond ``tanh(loc_bound)`` and samples around it always differ. Its
+      to ``loc_bound * tanh(loc / loc_bound)`` (TorchRL's ``tanh_loc``), so that the rudder it
+      asks for stays within ``tanh(loc_bound)``, where samples around it still differ. Its
       deterministic action is ``tanh(loc)`` mapped onto the box.
     * ``Categorical`` (``env=discrete5``): MLP -> logits -> a categorical over the indices; its
       deterministic action is the argmax.

@@ -31,8 +31,8 @@ class PPOConfig(a2c.OnPolicyConfig):
 
     name: str = "ppo"
     lr: float = ranged(3e-4, gt=0)
-    # rewards x 0.01 before GAE: at 1.0 the critic lags its targets by tens of units, and PPO
-    # learned on 2 of seeds 0-2; at 0.01 on all 3 (README, "Learners")
+    # rewards x 0.01 before GAE, so that the critic fits values of a few units: at 1.0 PPO
+    # learned on 2 of seeds 0-2 of the paper map, at 0.01 on all 3 (README, "Learners")
     reward_scale: float = ranged(0.01, gt=0)
     frames_per_batch: int = ranged(4096, ge=1)  # 16 steps per boat per batch
     eval_every: int = ranged(25, ge=0)  # a check every ~100k frames, as A2C's
