@@ -10,7 +10,8 @@ The policy follows the env's action spec (:func:`usv_rl.algos.common.make_stocha
 closed-form entropy, so ``A2CLoss`` estimates it from ``samples_mc_entropy`` samples. PPO
 (:mod:`usv_rl.algos.ppo`) shares the schema's fields, the networks, GAE and the agent.
 
-Per batch, with ``V`` the critic, ``d`` = ``("next", "done")`` and ``term`` = ``terminated``::
+Per batch, with ``V`` the critic, ``r`` the env's reward times ``reward_scale``, ``d`` =
+``("next", "done")`` and ``term`` = ``terminated``::
 
     delta_t = r_t + gamma (1 - term_t) V(s'_t) - V(s_t)
     A_t = delta_t + gamma lambda (1 - d_t) A_{t+1}              (GAE, per boat, backwards in t)
@@ -245,9 +246,8 @@ class OnPolicyAgent(common.CollectingAgent):
             return stats
         # the transition, and the behaviour policy's log-probability (PPO's ratio reads it)
         keys = (*common.TRANSITION_KEYS, self.loss.tensor_keys.sample_log_prob)
-        data = batch.select(*keys)
-        if self.cfg.reward_scale != 1.0:  # a new entry of this selection; the batch keeps its own
-            data["next", "reward"] = data["next", "reward"] * self.cfg.reward_scale
+        data = batch.select(*keys)  # a new entry of this selection; the batch keeps its rewards
+        data["next", "reward"] = data["next", "reward"] * self.cfg.reward_scale
         data = compute_advantage(self.loss, data)
         stats["advantage_abs"] = float(data["advantage"].abs().mean())
         stats["value"] = float(data["state_value"].mean())
