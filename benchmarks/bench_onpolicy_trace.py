@@ -33,7 +33,7 @@ def main() -> None:
     overrides = ["algo=a2c", "map=open_water", "seed=0", "logger=none", *args.overrides]
     cfg = compose(overrides)
     torch.manual_seed(cfg.seed)
-    env = make_env(cfg, batch_size=cfg.algo.num_envs)
+    env = make_env(cfg, batch_size=cfg.algo.num_envs, staggered_start=cfg.algo.staggered_start)
     agent = make_agent(cfg.algo, env)
     collector = agent.make_collector(env, total_frames=cfg.algo.frames_per_batch * args.batches)
     rows = []

@@ -21,7 +21,15 @@ import torch
 from omegaconf import OmegaConf
 from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Binary, Bounded, Categorical, Composite, Unbounded
-from torchrl.envs import Compose, EnvBase, InitTracker, RewardSum, StepCounter, TransformedEnv
+from torchrl.envs import (
+    Compose,
+    EnvBase,
+    InitTracker,
+    RewardSum,
+    StepCounter,
+    Transform,
+    TransformedEnv,
+)
 
 from usv_rl.colreg import in_domain
 from usv_rl.dynamics import (
@@ -42,6 +50,7 @@ from usv_rl.geometry import points_in_rects, ray_lines, rects_by_side
 from usv_rl.map_config import Resample, map_pool
 from usv_rl.maps import Map, stack_obstacles
 from usv_rl.rewards import REWARD_TERMS, RewardConfig
+from usv_rl.staggered_start import StaggeredStart
 from usv_rl.step import make_step_functions
 from usv_rl.traffic import (
     Ships,
@@ -688,12 +697,15 @@ def make_env(
     device: str | torch.device | None = None,
     seed: int | None = None,
     maps: Sequence[Map] | None = None,
+    staggered_start: bool = False,
 ) -> TransformedEnv:
     """The batched USV env of a composed config, with its observation, step-counter, init and
     reward-sum transforms, on ``device`` (default ``cfg.device``).
 
     ``maps`` overrides the map pool built from ``cfg.map`` (for evaluation on held-out maps);
-    ``seed`` (default ``cfg.seed``) seeds the env's generator (resets, jitter, map draws).
+    ``seed`` (default ``cfg.seed``) seeds the env's generator (resets, jitter, map draws);
+    ``staggered_start`` draws each boat's first truncation step (training envs of
+    ``algo.staggered_start``; :mod:`usv_rl.staggered_start`).
     """
     env_cfg = as_schema(cfg.env, EnvConfig, "env")
     reward_cfg = as_schema(cfg.reward, RewardConfig, "reward")
@@ -727,14 +739,19 @@ def make_env(
         ship_speed_scale_cells=base.own_speed_cells,
         nearest_ships=base.traffic_cfg.nearest_ships,
     )
-    transforms = Compose(
-        observation, StepCounter(max_steps=env_cfg.max_steps), InitTracker(), RewardSum()
-    )
-    return TransformedEnv(base, transforms)
+    counting: list[Transform] = [StepCounter(max_steps=env_cfg.max_steps)]
+    if staggered_start:  # after the counter, whose first count it overwrites
+        first_seed = cfg.seed if seed is None else seed
+        counting.append(StaggeredStart(env_cfg.max_steps, seed=first_seed))
+    return TransformedEnv(base, Compose(observation, *counting, InitTracker(), RewardSum()))
 
 
 def worker_env_factories(
-    cfg: Any, batch_size: int, workers: int, seed: int | None = None
+    cfg: Any,
+    batch_size: int,
+    workers: int,
+    seed: int | None = None,
+    staggered_start: bool = False,
 ) -> list[Callable[[], TransformedEnv]]:
     """``workers`` picklable factories of ``batch_size / workers`` boats each, for collector
     processes: together they start as one env of ``batch_size`` boats does (worker ``k``'s
@@ -753,7 +770,12 @@ def worker_env_factories(
         rotated = maps[shift:] + maps[:shift]
         factories.append(
             functools.partial(
-                make_env, plain, batch_size=boats, seed=first * workers + k, maps=rotated
+                make_env,
+                plain,
+                batch_size=boats,
+                seed=first * workers + k,
+                maps=rotated,
+                staggered_start=staggered_start,
             )
         )
     return factories

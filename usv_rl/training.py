@@ -242,7 +242,8 @@ def set_up(cfg: Any, run_dir: Path, overrides: list[str]) -> Run:
     logger = None
     try:
         state = claim(cfg, run_dir, locks)
-        env = make_env(cfg, batch_size=cfg.algo.num_envs, seed=cfg.seed)
+        staggered = cfg.algo.staggered_start
+        env = make_env(cfg, batch_size=cfg.algo.num_envs, seed=cfg.seed, staggered_start=staggered)
         agent = make_agent(cfg.algo, env)
         counters: dict[str, Any] = {"iteration": 0, "frames": 0, "episodes": 0, "train_s": 0.0}
         history: dict[str, list[float]] = {key: [] for key in HISTORY_KEYS}
@@ -279,7 +280,9 @@ def set_up(cfg: Any, run_dir: Path, overrides: list[str]) -> Run:
         workers = cfg.algo.collector_workers
         worker_envs = None
         if workers > 1:
-            worker_envs = worker_env_factories(cfg, cfg.algo.num_envs, workers, seed=cfg.seed)
+            worker_envs = worker_env_factories(
+                cfg, cfg.algo.num_envs, workers, seed=cfg.seed, staggered_start=staggered
+            )
         collector = agent.make_collector(
             env,
             total_frames=max(total_frames - counters["frames"], 0),

@@ -78,6 +78,9 @@ class ExecutionConfig:
     collector_workers: int = ranged(1, ge=1)
     compile: bool = False  # torch.compile of the gradient step (README, "Devices")
     amp: bool = False  # the gradient step under bfloat16 autocast
+    # the training boats' first episodes end at uniform random steps, so that their episodes
+    # are out of phase (usv_rl.staggered_start); evaluation envs never are
+    staggered_start: bool = False
 
 
 def check_collection(cfg: Any, where: str = "algo") -> None:
