@@ -4,6 +4,7 @@ seeded uniform step, later episodes run the full ``env.max_steps``, nothing else
 from __future__ import annotations
 
 import torch
+from tensordict import TensorDictBase
 
 from usv_rl import compose, make_env
 
@@ -11,14 +12,14 @@ MAX_STEPS = 12
 STEPS = 30  # two and a half episodes of straight sailing in open water: no goal, no collision
 
 
-def straight_rollout(staggered: bool, seed: int = 5, boats: int = 16):
+def straight_rollout(staggered: bool, seed: int = 5, boats: int = 16) -> TensorDictBase:
     cfg = compose(["map=open_water", f"env.max_steps={MAX_STEPS}"])
     env = make_env(cfg, batch_size=boats, seed=seed, staggered_start=staggered)
     zero = env.action_spec.zero()
     return env.rollout(STEPS, policy=lambda td: td.set("action", zero), break_when_any_done=False)
 
 
-def truncation_steps(td) -> list[list[int]]:
+def truncation_steps(td: TensorDictBase) -> list[list[int]]:
     """Per boat, the rollout steps whose transition was truncated."""
     truncated = td["next", "truncated"][..., 0]
     return [row.nonzero().flatten().tolist() for row in truncated]
@@ -51,5 +52,7 @@ def test_the_draws_follow_the_seed_and_leave_the_boats_motion_alone():
     assert torch.equal(a["step_count"][:, 0], b["step_count"][:, 0])
     assert not torch.equal(a["step_count"][:, 0], c["step_count"][:, 0])
     plain = straight_rollout(staggered=False)
-    first = MAX_STEPS - a["step_count"][:, 0, 0].max().item() - 1  # before any boat's reset
-    assert torch.equal(a["next", "position"][:, :first], plain["next", "position"][:, :first])
+    for boat, count in enumerate(a["step_count"][:, 0, 0].tolist()):
+        first = MAX_STEPS - count  # steps this boat sails before its first reset
+        same = a["next", "position"][boat, :first], plain["next", "position"][boat, :first]
+        assert first >= 1 and torch.equal(*same)

@@ -150,3 +150,9 @@ def test_priority_is_the_larger_critics_abs_td_error_pow_alpha():
     flat = (sample["index"][:, 0] * 2 + sample["index"][:, 1]).tolist()
     stored = torch.tensor([buffer.sampler._sum_tree[i] for i in flat])
     torch.testing.assert_close(stored, (delta + 1e-8) ** 0.6, rtol=1e-4, atol=1e-6)
+
+
+def test_td3_keeps_the_replay_frames_that_ddpg_doubled():
+    """TD3's schema inherits DDPG's; DDPG's 200k frames (its OU annealing) must not leak in."""
+    assert ddpg.DDPGConfig().total_frames == 200_000
+    assert TD3Config().total_frames == replay.OffPolicyConfig().total_frames == 100_000

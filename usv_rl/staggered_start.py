@@ -10,6 +10,10 @@ in ``[0, max_steps)``: the first episode of a boat is truncated after ``max_step
 steps, later ones run the full ``max_steps``, and from then on the batches mix all phases (as
 rsl_rl's ``init_at_random_ep_len``). The boats' starts, maps and dynamics are unchanged; only
 the first truncation moves. It goes after TorchRL's ``StepCounter``, whose count it overwrites.
+
+Only the env's first reset is staggered (the collectors reset once, at their start). The
+training logs take an episode's length from its final step count, so each boat's first
+episode is logged as ``draw`` steps longer than it was.
 """
 
 from __future__ import annotations
