@@ -709,6 +709,7 @@ def make_env(
     """
     env_cfg = as_schema(cfg.env, EnvConfig, "env")
     reward_cfg = as_schema(cfg.reward, RewardConfig, "reward")
+    seed = cfg.seed if seed is None else seed
     # a config saved before traffic existed has none
     traffic_cfg = as_schema(cfg.traffic, TrafficConfig, "traffic") if "traffic" in cfg else None
     ship_parts = {"beam_speed", "nearest_ships"} & set(env_cfg.observation)
@@ -726,7 +727,7 @@ def make_env(
         batch_size=batch_size,
         resample=cfg.map.resample,
         device=cfg.device if device is None else device,
-        seed=cfg.seed if seed is None else seed,
+        seed=seed,
         traffic_cfg=traffic_cfg,
     )
     observation = USVObservation(
@@ -741,8 +742,7 @@ def make_env(
     )
     counting: list[Transform] = [StepCounter(max_steps=env_cfg.max_steps)]
     if staggered_start:  # after the counter, whose first count it overwrites
-        first_seed = cfg.seed if seed is None else seed
-        counting.append(StaggeredStart(env_cfg.max_steps, seed=first_seed))
+        counting.append(StaggeredStart(env_cfg.max_steps, seed=seed))
     return TransformedEnv(base, Compose(observation, *counting, InitTracker(), RewardSum()))
 
 

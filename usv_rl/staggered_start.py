@@ -27,12 +27,9 @@ class StaggeredStart(Transform):
     """At the first reset, each boat's ``step_count`` is a uniform draw in ``[0, max_steps)``
     from a generator seeded with ``seed``; at every later reset it is left as it is (0)."""
 
-    def __init__(self, max_steps: int, seed: int, step_count_key: str = "step_count") -> None:
+    def __init__(self, max_steps: int, seed: int) -> None:
         super().__init__(in_keys=[], out_keys=[])
-        if max_steps < 1:
-            raise ValueError(f"max_steps: {max_steps} must be >= 1")
-        self.max_steps = max_steps
-        self.step_count_key = step_count_key
+        self.max_steps = max_steps  # env.max_steps, checked by its schema
         self.generator = torch.Generator().manual_seed(seed)
         self.staggered = False
 
@@ -41,8 +38,8 @@ class StaggeredStart(Transform):
     ) -> TensorDictBase:
         if self.staggered:
             return tensordict_reset
-        count = tensordict_reset.get(self.step_count_key)
+        count = tensordict_reset.get("step_count")
         draw = torch.randint(0, self.max_steps, count.shape, generator=self.generator)
-        tensordict_reset.set(self.step_count_key, draw.to(count.device, count.dtype))
+        tensordict_reset.set("step_count", draw.to(count.device, count.dtype))
         self.staggered = True
         return tensordict_reset
