@@ -27,7 +27,7 @@ from tensordict.nn import TensorDictModuleBase
 
 import usv_rl.gym_adapter  # noqa: F401  (registers usv_rl/USV-v0)
 from usv_rl import compose
-from usv_rl.evaluation import greedy_check, is_solved
+from usv_rl.evaluation import confirmations, greedy_check, is_solved
 
 
 class SB3Policy(TensorDictModuleBase):
@@ -47,7 +47,8 @@ class SB3Policy(TensorDictModuleBase):
 
 
 class SolvedCheck(BaseCallback):
-    """Greedy check every ``every`` steps; stops training at the first solved check."""
+    """Greedy check every ``every`` steps; stops training at the first solved check that new
+    starts confirm (``budget.confirm_checks``, as in usv-train)."""
 
     def __init__(self, cfg, every: int | None, time_limit_s: float, warm_up_steps: int) -> None:
         super().__init__()
@@ -57,6 +58,7 @@ class SolvedCheck(BaseCallback):
         self.learning_start: float | None = None  # when the first learning step began
         self.checks: list[dict] = []
         self.solved_at: dict | None = None
+        self.confirmation_rounds = 0
 
     def _on_step(self) -> bool:
         elapsed = time.perf_counter() - self.start
@@ -67,9 +69,14 @@ class SolvedCheck(BaseCallback):
             record = {"steps": self.num_timesteps, "wall_s": round(elapsed, 1), **record}
             self.checks.append(record)
             print(json.dumps(record))
-            if is_solved(record, self.cfg.budget):
-                self.solved_at = record
-                return False
+            if is_solved(record, self.cfg.budget):  # confirmed on new starts, as usv-train does
+                policy = SB3Policy(self.model)
+                again = confirmations(self.cfg, policy, "sb3_ddpg", self.confirmation_rounds)
+                self.confirmation_rounds += 1
+                record["confirmations"] = again
+                if all(is_solved(r, self.cfg.budget) for r in again):
+                    self.solved_at = record
+                    return False
         return elapsed < self.time_limit_s
 
 

@@ -37,6 +37,12 @@ def test_greedy_check_uses_offset_seed_not_the_final_evaluation_starts():
     (final,) = evaluate_policy_sets(cfg, straight_ahead, "straight").values()
     assert check == same
     assert check["avg_reward"] != final["avg_reward"]
+    confirmation = greedy_check(cfg, straight_ahead, "straight", draw=1)
+    (one_on,) = evaluate_policy_sets(
+        cfg, straight_ahead, "straight", seed=cfg.seed + offset + 1
+    ).values()
+    assert confirmation == one_on
+    assert confirmation["avg_reward"] not in (check["avg_reward"], final["avg_reward"])
 
 
 # ----------------------------------------------------------------------------------------------

@@ -10,7 +10,7 @@ import pytest
 import torch
 from conftest import run_in_process
 
-from usv_rl import compose, training
+from usv_rl import compose, evaluation, training
 from usv_rl.algos import select_policy
 
 CHECKS = [  # (frames, record): the third is the best (the target met), the last is worse
@@ -40,12 +40,15 @@ def test_the_best_check_is_kept_and_its_weights_are_the_ones_evaluated(monkeypat
     run = fake_run(policy)
     scripted = iter(CHECKS)
 
-    def greedy_check(cfg, greedy_policy, algorithm):
+    def greedy_check(cfg, greedy_policy, algorithm, draw=0):
+        if draw:  # the confirmation of the third check: met as well
+            return {**CHECKS[2][1], "path_length_m": 1.0}
         frames, record = next(scripted)
         assert frames == run.counters["frames"]
         return {**record, "path_length_m": 1.0}
 
     monkeypatch.setattr(training, "greedy_check", greedy_check)
+    monkeypatch.setattr(evaluation, "greedy_check", greedy_check)  # the confirmations'
     for frames, _ in CHECKS:
         run.counters["frames"] = frames
         with torch.no_grad():
@@ -59,6 +62,64 @@ def test_the_best_check_is_kept_and_its_weights_are_the_ones_evaluated(monkeypat
     assert float(policy.weight.detach()[0, 0]) == 4000.0
     assert select_policy(run.agent, run.best, keep_best=True, last_frames=4000) == 3000
     assert torch.equal(policy.weight, torch.full((1, 2), 3000.0))
+
+
+LUCKY = {"success_rate": 1.00, "path_ratio": 1.05, "turns": 1.0}  # meets the target
+UNLUCKY = {"success_rate": 0.90, "path_ratio": 1.12, "turns": 4.0}  # misses it
+
+
+@pytest.mark.parametrize("confirm_checks", [0, 1, 2])
+def test_a_check_that_meets_the_target_counts_only_once_new_starts_confirm_it(
+    monkeypatch, confirm_checks
+):
+    """The check starts are met at 1000 and 2000 frames; at 1000 the first confirmation misses,
+    at 2000 every confirmation meets it. Round k draws starts k * confirm_checks + 1 on, so no
+    two rounds share starts."""
+    policy = torch.nn.Linear(2, 1)
+    run = fake_run(policy)
+    run.cfg = compose([f"budget.confirm_checks={confirm_checks}"])
+    draws = []
+
+    def greedy_check(cfg, greedy_policy, algorithm, draw=0):
+        if draw:
+            draws.append(draw)
+            met = run.counters["frames"] == 2000
+            return {**(LUCKY if met else UNLUCKY), "path_length_m": 1.0}
+        return {**LUCKY, "path_length_m": 1.0}
+
+    monkeypatch.setattr(training, "greedy_check", greedy_check)
+    monkeypatch.setattr(evaluation, "greedy_check", greedy_check)  # the confirmations'
+    run.counters["frames"] = 1000
+    first = training.check_greedy(run)
+    run.counters["frames"] = 2000
+    second = training.check_greedy(run)
+    if confirm_checks == 0:  # the first check that meets the target stops training
+        assert (first, second) == (True, False) and draws == []
+        assert run.counters["solved_at_frames"] == 1000 and run.best["frames"] == 1000
+    else:  # at 1000 one confirmation (it missed), at 2000 all of them
+        assert (first, second) == (False, True)
+        assert draws == [1, *range(confirm_checks + 1, 2 * confirm_checks + 1)]
+        assert run.counters["solved_at_frames"] == 2000 and run.best["frames"] == 2000
+
+
+def test_a_policy_whose_confirmation_misses_ranks_by_that_confirmation(monkeypatch):
+    """Met on the check starts, missed on new ones: it ranks below a check that was truly
+    better (success 0.95) though its own check starts read 1.00."""
+    policy = torch.nn.Linear(2, 1)
+    run = fake_run(policy)
+    better = {"success_rate": 0.95, "path_ratio": 1.20, "turns": 3.0, "path_length_m": 1.0}
+
+    def greedy_check(cfg, greedy_policy, algorithm, draw=0):
+        if draw:
+            return {**UNLUCKY, "path_length_m": 1.0}
+        return better if run.counters["frames"] == 1000 else {**LUCKY, "path_length_m": 1.0}
+
+    monkeypatch.setattr(training, "greedy_check", greedy_check)
+    monkeypatch.setattr(evaluation, "greedy_check", greedy_check)  # the confirmations'
+    for frames in (1000, 2000):
+        run.counters["frames"] = frames
+        assert training.check_greedy(run) is False
+    assert run.best["frames"] == 1000 and "solved_at_frames" not in run.counters
 
 
 def test_the_check_cadence_is_the_learners_own_unless_the_budget_names_one():

@@ -29,6 +29,11 @@ class BudgetConfig:
     # check costs what ~100k on-policy frames do, and what ~1k off-policy ones do)
     eval_every: int | None = ranged(None, ge=0)
     check_seed_offset: int = ranged(100_000, ge=0)  # checks draw their starts from seed + this
+    # a check that meets the target counts (and may stop training) only when the same policy
+    # meets it again this many times, each time on starts no check has drawn (seed +
+    # check_seed_offset + 1, + 2, ...): every check sails the same starts, so over dozens of
+    # checks one policy can meet the target on them by luck
+    confirm_checks: int = ranged(1, ge=0)
     stop_when_solved: bool = True  # stop at the first greedy check that meets the target:
     # ... at least this success rate (reached the goal with no collision in the episode),
     solved_success_rate: float = ranged(0.95, ge=0, le=1)

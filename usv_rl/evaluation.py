@@ -361,18 +361,33 @@ def first_encounter(per_boat: dict[str, Any]) -> tuple[np.ndarray, np.ndarray, n
     )
 
 
-def greedy_check(cfg: Any, policy: Callable, algorithm: str) -> dict[str, Any]:
+def greedy_check(cfg: Any, policy: Callable, algorithm: str, draw: int = 0) -> dict[str, Any]:
     """A greedy check during training: the training map only, with jittered starts drawn from
-    ``seed + budget.check_seed_offset``, so that a check that stops training is never the same
-    set of episodes as the final evaluation."""
+    ``seed + budget.check_seed_offset + draw``, so that a check that stops training is never the
+    same set of episodes as the final evaluation (``draw`` > 0: a confirmation's new starts)."""
     (record,) = evaluate_policy_sets(
         cfg,
         policy,
         algorithm,
         training_map_only=True,
-        seed=cfg.seed + cfg.budget.check_seed_offset,
+        seed=cfg.seed + cfg.budget.check_seed_offset + draw,
     ).values()
     return record
+
+
+def confirmations(
+    cfg: Any, policy: Callable, algorithm: str, round_index: int
+) -> list[dict[str, Any]]:
+    """Greedy checks of a policy that met the target, on ``budget.confirm_checks`` sets of new
+    starts (round ``k`` draws ``k * confirm_checks + 1`` on, so no two rounds of a run share
+    starts); the records up to the first that misses the target."""
+    per_round = cfg.budget.confirm_checks
+    records = []
+    for draw in range(round_index * per_round + 1, (round_index + 1) * per_round + 1):
+        records.append(greedy_check(cfg, policy, algorithm, draw))
+        if not is_solved(records[-1], cfg.budget):
+            break
+    return records
 
 
 def evaluate_agent_sets(cfg: Any, agent: Any, run_dir: str | Path | None = None) -> dict:

@@ -42,7 +42,13 @@ from usv_rl.algos.common import whole_batches
 from usv_rl.checkpoint import CHECKPOINT_NAME, RunLock, load_checkpoint, save_checkpoint
 from usv_rl.env import make_env, worker_env_factories
 from usv_rl.errors import UsvConfigError
-from usv_rl.evaluation import check_rank, evaluate_agent_sets, greedy_check, is_solved
+from usv_rl.evaluation import (
+    check_rank,
+    confirmations,
+    evaluate_agent_sets,
+    greedy_check,
+    is_solved,
+)
 from usv_rl.jsonfile import write_json
 from usv_rl.plots import plot_curves, save_png
 from usv_rl.rewards import REWARD_TERMS
@@ -396,22 +402,40 @@ def log_iteration(
 
 def check_greedy(run: Run) -> bool:
     """A greedy check on the training map: logged, printed, kept as ``run.best`` when it ranks
-    above the best so far; True when it meets the target for the first time."""
+    above the best so far; True when it meets the target, confirmed, for the first time."""
     frames, budget = run.counters["frames"], run.cfg.budget
     record = greedy_check(run.cfg, run.agent.greedy_policy, run.cfg.algo.name)
     run.checked_at_frames = frames
     run.bar.write(greedy_line(record, frames))
     run.log({f"greedy/{k}": v for k, v in record.items() if isinstance(v, int | float)}, frames)
+    solved = "solved_at_frames" not in run.counters and is_solved(record, budget)
+    if solved:  # the policy ranks by the first confirmation that misses the target, if any
+        record, solved = confirm(run, record)
     if run.best is None or check_rank(record, budget) > check_rank(run.best["record"], budget):
         policy = copy.deepcopy(run.agent.greedy_policy.state_dict())
         run.best = {"frames": frames, "record": record, "policy": policy}
-    if "solved_at_frames" in run.counters or not is_solved(record, budget):
+    if not solved:
         return False
     run.counters["solved_at_frames"] = frames
     run.count_time()
     run.counters["solved_at_s"] = round(run.counters["train_s"], 1)
     run.log({"solved_at_frames": frames}, frames)
     return True
+
+
+def confirm(run: Run, record: dict[str, Any]) -> tuple[dict[str, Any], bool]:
+    """Sail the policy that met the target on new starts (:func:`confirmations`); returns the
+    first record that misses the target and False, or ``record`` and True."""
+    round_index = run.counters.get("confirmation_rounds", 0)
+    run.counters["confirmation_rounds"] = round_index + 1
+    policy, name = run.agent.greedy_policy, run.cfg.algo.name
+    for confirmation in confirmations(run.cfg, policy, name, round_index):
+        run.bar.write(f"  confirmation on new starts: {record_line(confirmation)}")
+        if not is_solved(confirmation, run.cfg.budget):
+            run.log({"greedy/confirmed": 0.0}, run.counters["frames"])
+            return confirmation, False
+    run.log({"greedy/confirmed": 1.0}, run.counters["frames"])
+    return record, True
 
 
 def greedy_line(record: dict[str, Any], frames: int) -> str:
