@@ -34,7 +34,8 @@ class BudgetConfig:
     # check_seed_offset + 1, + 2, ...): every check sails the same starts, so over dozens of
     # checks one policy can meet the target on them by luck
     confirm_checks: int = ranged(1, ge=0)
-    stop_when_solved: bool = True  # stop at the first greedy check that meets the target:
+    # stop at the first greedy check that meets the target (confirmed, as above):
+    stop_when_solved: bool = True
     # ... at least this success rate (reached the goal with no collision in the episode),
     solved_success_rate: float = ranged(0.95, ge=0, le=1)
     solved_path_ratio: float = ranged(1.10, ge=1)  # ... mean path / each map's exact bound,
