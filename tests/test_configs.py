@@ -184,6 +184,7 @@ def check_cluttered_generalisation(cfg: DictConfig, default: DictConfig) -> None
     assert default.map.source != "random"
     assert cfg.map.source == "random" and cfg.map.resample == "per_episode"
     assert default.budget.stop_when_solved and not cfg.budget.stop_when_solved
+    assert (default.env.collision, cfg.env.collision) == ("block", "terminate")
     assert cfg.budget.eval_maps > 0 and cfg.budget.eval_map_seed != cfg.map.seed
     train = {m.obstacles for m in map_pool(cfg.map, 8, cfg.map.seed)}
     held_out = {m.obstacles for m in map_pool(cfg.map, 8, cfg.budget.eval_map_seed)}
