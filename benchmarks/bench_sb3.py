@@ -7,7 +7,8 @@ SB3's DDPG with the paper's hyper-parameters (Adam 1e-3, gamma 0.99, tau 0.005, 
 batch 256, OU noise theta 0.15 sigma 0.2, 10,240 random warm-up steps) on one boat through
 ``gymnasium.make("usv_rl/USV-v0")``. Every ``--eval-every`` env steps its greedy policy is scored
 by the same evaluation as ours (20 jittered episodes on the paper map, the same target); the
-wall time and env steps at the first solved check are reported. Writes outputs/benchmarks/sb3.json.
+wall time and env steps at the first solved check that new starts confirm are reported.
+Writes outputs/benchmarks/sb3.json.
 """
 
 from __future__ import annotations
@@ -58,7 +59,7 @@ class SolvedCheck(BaseCallback):
         self.learning_start: float | None = None  # when the first learning step began
         self.checks: list[dict] = []
         self.solved_at: dict | None = None
-        self.confirmation_rounds = 0
+        self.confirmation_draws = 0  # new starts sailed so far
 
     def _on_step(self) -> bool:
         elapsed = time.perf_counter() - self.start
@@ -71,10 +72,12 @@ class SolvedCheck(BaseCallback):
             print(json.dumps(record))
             if is_solved(record, self.cfg.budget):  # confirmed on new starts, as usv-train does
                 policy = SB3Policy(self.model)
-                again = confirmations(self.cfg, policy, "sb3_ddpg", self.confirmation_rounds)
-                self.confirmation_rounds += 1
+                again = confirmations(self.cfg, policy, "sb3_ddpg", self.confirmation_draws)
+                self.confirmation_draws += len(again)
                 record["confirmations"] = again
                 if all(is_solved(r, self.cfg.budget) for r in again):
+                    # the time when the confirmation ended, as usv-train's solved_at_s
+                    record["wall_s"] = round(time.perf_counter() - self.start, 1)
                     self.solved_at = record
                     return False
         return elapsed < self.time_limit_s

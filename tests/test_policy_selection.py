@@ -73,8 +73,7 @@ def test_a_check_that_meets_the_target_counts_only_once_new_starts_confirm_it(
     monkeypatch, confirm_checks
 ):
     """The check starts are met at 1000 and 2000 frames; at 1000 the first confirmation misses,
-    at 2000 every confirmation meets it. Round k draws starts k * confirm_checks + 1 on, so no
-    two rounds share starts."""
+    at 2000 every confirmation meets it. Each draw is one the run has not sailed."""
     policy = torch.nn.Linear(2, 1)
     run = fake_run(policy)
     run.cfg = compose([f"budget.confirm_checks={confirm_checks}"])
@@ -98,7 +97,8 @@ def test_a_check_that_meets_the_target_counts_only_once_new_starts_confirm_it(
         assert run.counters["solved_at_frames"] == 1000 and run.best["frames"] == 1000
     else:  # at 1000 one confirmation (it missed), at 2000 all of them
         assert (first, second) == (False, True)
-        assert draws == [1, *range(confirm_checks + 1, 2 * confirm_checks + 1)]
+        assert draws == list(range(1, confirm_checks + 2))
+        assert run.counters["confirmation_draws"] == confirm_checks + 1
         assert run.counters["solved_at_frames"] == 2000 and run.best["frames"] == 2000
 
 
@@ -120,6 +120,49 @@ def test_a_policy_whose_confirmation_misses_ranks_by_that_confirmation(monkeypat
         run.counters["frames"] = frames
         assert training.check_greedy(run) is False
     assert run.best["frames"] == 1000 and "solved_at_frames" not in run.counters
+
+
+def test_without_stopping_a_later_lucky_check_does_not_replace_a_confirmed_one(monkeypatch):
+    """stop_when_solved=false: confirmed at 1000 (success 0.95); at 2000 the check starts read
+    1.00 but new starts miss, so the policy of 1000 stays the best."""
+    policy = torch.nn.Linear(2, 1)
+    run = fake_run(policy)
+    run.cfg = compose(["budget.stop_when_solved=false"])
+    confirmed = {"success_rate": 0.95, "path_ratio": 1.05, "turns": 1.0, "path_length_m": 1.0}
+
+    def greedy_check(cfg, greedy_policy, algorithm, draw=0):
+        if run.counters["frames"] == 1000:
+            return confirmed
+        return {**(UNLUCKY if draw else LUCKY), "path_length_m": 1.0}
+
+    monkeypatch.setattr(training, "greedy_check", greedy_check)
+    monkeypatch.setattr(evaluation, "greedy_check", greedy_check)
+    run.counters["frames"] = 1000
+    assert training.check_greedy(run) is True
+    run.counters["frames"] = 2000
+    assert training.check_greedy(run) is False
+    assert run.best["frames"] == 1000 and run.counters["solved_at_frames"] == 1000
+    assert run.counters["confirmation_draws"] == 2  # the lucky check was sailed on new starts
+
+
+def test_a_resumed_run_confirms_on_draws_it_has_not_sailed(monkeypatch):
+    """The draws sailed so far are a checkpointed counter, so a resume with another
+    budget.confirm_checks never sails one of them again."""
+    policy = torch.nn.Linear(2, 1)
+    run = fake_run(policy)
+    run.cfg = compose(["budget.confirm_checks=1"])
+    run.counters["confirmation_draws"] = 4  # e.g. two rounds at confirm_checks=2 before
+    draws = []
+
+    def greedy_check(cfg, greedy_policy, algorithm, draw=0):
+        draws.append(draw)
+        return {**LUCKY, "path_length_m": 1.0}
+
+    monkeypatch.setattr(training, "greedy_check", greedy_check)
+    monkeypatch.setattr(evaluation, "greedy_check", greedy_check)
+    run.counters["frames"] = 1000
+    assert training.check_greedy(run) is True
+    assert draws == [0, 5] and run.counters["confirmation_draws"] == 5
 
 
 def test_the_check_cadence_is_the_learners_own_unless_the_budget_names_one():

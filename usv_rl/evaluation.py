@@ -376,14 +376,13 @@ def greedy_check(cfg: Any, policy: Callable, algorithm: str, draw: int = 0) -> d
 
 
 def confirmations(
-    cfg: Any, policy: Callable, algorithm: str, round_index: int
+    cfg: Any, policy: Callable, algorithm: str, draws_done: int
 ) -> list[dict[str, Any]]:
-    """Greedy checks of a policy that met the target, on ``budget.confirm_checks`` sets of new
-    starts (round ``k`` draws ``k * confirm_checks + 1`` on, so no two rounds of a run share
-    starts); the records up to the first that misses the target."""
-    per_round = cfg.budget.confirm_checks
+    """Greedy checks of a policy that met the target, on up to ``budget.confirm_checks`` sets of
+    new starts, draws ``draws_done + 1`` on (``draws_done``: the draws this run has sailed, so
+    that none is sailed twice); the records up to the first that misses the target."""
     records = []
-    for draw in range(round_index * per_round + 1, (round_index + 1) * per_round + 1):
+    for draw in range(draws_done + 1, draws_done + cfg.budget.confirm_checks + 1):
         records.append(greedy_check(cfg, policy, algorithm, draw))
         if not is_solved(records[-1], cfg.budget):
             break

@@ -402,19 +402,26 @@ def log_iteration(
 
 def check_greedy(run: Run) -> bool:
     """A greedy check on the training map: logged, printed, kept as ``run.best`` when it ranks
-    above the best so far; True when it meets the target, confirmed, for the first time."""
+    above the best so far (one that meets the target only once new starts confirm it); True
+    when it meets the target, confirmed, for the first time."""
     frames, budget = run.counters["frames"], run.cfg.budget
     record = greedy_check(run.cfg, run.agent.greedy_policy, run.cfg.algo.name)
     run.checked_at_frames = frames
     run.bar.write(greedy_line(record, frames))
     run.log({f"greedy/{k}": v for k, v in record.items() if isinstance(v, int | float)}, frames)
-    solved = "solved_at_frames" not in run.counters and is_solved(record, budget)
-    if solved:  # the policy ranks by the first confirmation that misses the target, if any
+
+    def above_best(candidate: dict[str, Any]) -> bool:
+        return run.best is None or check_rank(candidate, budget) > check_rank(
+            run.best["record"], budget
+        )
+
+    solved = is_solved(record, budget)
+    if solved and above_best(record):  # it ranks by the first confirmation that misses, if any
         record, solved = confirm(run, record)
-    if run.best is None or check_rank(record, budget) > check_rank(run.best["record"], budget):
+    if above_best(record):
         policy = copy.deepcopy(run.agent.greedy_policy.state_dict())
         run.best = {"frames": frames, "record": record, "policy": policy}
-    if not solved:
+    if not solved or "solved_at_frames" in run.counters:
         return False
     run.counters["solved_at_frames"] = frames
     run.count_time()
@@ -426,16 +433,16 @@ def check_greedy(run: Run) -> bool:
 def confirm(run: Run, record: dict[str, Any]) -> tuple[dict[str, Any], bool]:
     """Sail the policy that met the target on new starts (:func:`confirmations`); returns the
     first record that misses the target and False, or ``record`` and True."""
-    round_index = run.counters.get("confirmation_rounds", 0)
-    run.counters["confirmation_rounds"] = round_index + 1
-    policy, name = run.agent.greedy_policy, run.cfg.algo.name
-    for confirmation in confirmations(run.cfg, policy, name, round_index):
+    frames, draws_done = run.counters["frames"], run.counters.get("confirmation_draws", 0)
+    records = confirmations(run.cfg, run.agent.greedy_policy, run.cfg.algo.name, draws_done)
+    run.counters["confirmation_draws"] = draws_done + len(records)
+    for confirmation in records:
         run.bar.write(f"  confirmation on new starts: {record_line(confirmation)}")
-        if not is_solved(confirmation, run.cfg.budget):
-            run.log({"greedy/confirmed": 0.0}, run.counters["frames"])
-            return confirmation, False
-    run.log({"greedy/confirmed": 1.0}, run.counters["frames"])
-    return record, True
+        metrics = {k: v for k, v in confirmation.items() if isinstance(v, int | float)}
+        run.log({f"confirmation/{k}": v for k, v in metrics.items()}, frames)
+    confirmed = is_solved(records[-1], run.cfg.budget) if records else True
+    run.log({"greedy/confirmed": float(confirmed)}, frames)
+    return (record, True) if confirmed else (records[-1], False)
 
 
 def greedy_line(record: dict[str, Any], frames: int) -> str:

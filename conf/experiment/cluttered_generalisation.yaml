@@ -1,8 +1,8 @@
 # @package _global_
 # Generalisation: train on random cluttered maps, a new one from the pool of 256 at every episode,
 # and evaluate on 50 held-out random maps drawn from another seed (never seen in training).
-# A touch ends the episode (env.collision=terminate): it costs the goal reward, not one -5, which
-# is what keeps a boat clear of obstacles it has never seen (README, "Generalisation").
+# A touch ends the episode (env.collision=terminate): it costs the -5 and the goal reward too,
+# where under the paper's block the boat sailed on (README, "Generalisation").
 #   usv-train +experiment=cluttered_generalisation
 defaults:
   - override /map: random

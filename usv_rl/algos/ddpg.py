@@ -38,10 +38,10 @@ class DDPGConfig(replay.OffPolicyConfig):
     ou_sigma_min: float = ranged(0.05, ge=0)  # sigma anneals linearly to this over ...
     ou_annealing_frames: int = ranged(150_000, ge=1)  # ... this many frames
     ou_dt: float = ranged(1.0, gt=0)  # Lillicrap et al.'s step; stationary std ~0.38, ~7 steps
-    # 200k frames (within budget.max_minutes; a run stops at the first check that meets the
-    # target), so that checks follow the end of the OU annealing: at 100k DDPG's final evaluation
-    # met the whole target on none of Table 4's 5 seeds (seed 3: 1.1003 x the bound), at 200k on
-    # 2 (README, Table 4)
+    # 200k frames (within budget.max_minutes; a run stops at the first confirmed check that
+    # meets the target), so that checks follow the end of the OU annealing: at 100k DDPG's final
+    # evaluation met the whole target on none of Table 4's 5 seeds (seed 3: 1.1003 x the bound),
+    # at 200k on 2, with confirmed checks on 3 (README, Table 4)
     total_frames: int = ranged(200_000, ge=1)
 
     def __post_init__(self) -> None:
