@@ -408,17 +408,11 @@ def check_greedy(run: Run) -> bool:
     record = greedy_check(run.cfg, run.agent.greedy_policy, run.cfg.algo.name)
     run.checked_at_frames = frames
     run.bar.write(greedy_line(record, frames))
-    run.log({f"greedy/{k}": v for k, v in record.items() if isinstance(v, int | float)}, frames)
-
-    def above_best(candidate: dict[str, Any]) -> bool:
-        return run.best is None or check_rank(candidate, budget) > check_rank(
-            run.best["record"], budget
-        )
-
+    run.log(numbers(record, "greedy/"), frames)
     solved = is_solved(record, budget)
-    if solved and above_best(record):  # it ranks by the first confirmation that misses, if any
+    if solved and ranks_above_best(run, record):  # it ranks by a confirmation that misses
         record, solved = confirm(run, record)
-    if above_best(record):
+    if ranks_above_best(run, record):
         policy = copy.deepcopy(run.agent.greedy_policy.state_dict())
         run.best = {"frames": frames, "record": record, "policy": policy}
     if not solved or "solved_at_frames" in run.counters:
@@ -430,6 +424,17 @@ def check_greedy(run: Run) -> bool:
     return True
 
 
+def ranks_above_best(run: Run, record: dict[str, Any]) -> bool:
+    """Whether a check's record ranks above the best check so far (:func:`check_rank`)."""
+    budget = run.cfg.budget
+    return run.best is None or check_rank(record, budget) > check_rank(run.best["record"], budget)
+
+
+def numbers(record: dict[str, Any], prefix: str) -> dict[str, float]:
+    """The numeric fields of an eval record, as metrics named ``prefix + field``."""
+    return {f"{prefix}{k}": v for k, v in record.items() if isinstance(v, int | float)}
+
+
 def confirm(run: Run, record: dict[str, Any]) -> tuple[dict[str, Any], bool]:
     """Sail the policy that met the target on new starts (:func:`confirmations`); returns the
     first record that misses the target and False, or ``record`` and True."""
@@ -438,8 +443,7 @@ def confirm(run: Run, record: dict[str, Any]) -> tuple[dict[str, Any], bool]:
     run.counters["confirmation_draws"] = draws_done + len(records)
     for confirmation in records:
         run.bar.write(f"  confirmation on new starts: {record_line(confirmation)}")
-        metrics = {k: v for k, v in confirmation.items() if isinstance(v, int | float)}
-        run.log({f"confirmation/{k}": v for k, v in metrics.items()}, frames)
+        run.log(numbers(confirmation, "confirmation/"), frames)
     confirmed = is_solved(records[-1], run.cfg.budget) if records else True
     run.log({"greedy/confirmed": float(confirmed)}, frames)
     return (record, True) if confirmed else (records[-1], False)
@@ -502,10 +506,9 @@ def finish(run: Run) -> TrainResult:
     for path in (eval_path, *pictures, *run_dir.glob("trajectories*.png")):  # run.save: the
         run.logger.log_artifact(path)  # checkpoint
     final = {
-        f"eval/{set_name}/{key}": value
+        name: value
         for set_name, record in records.items()
-        for key, value in record.items()
-        if isinstance(value, int | float)
+        for name, value in numbers(record, f"eval/{set_name}/").items()
     }
     run.log(final, run.counters["frames"])
     run.flush()
