@@ -15,6 +15,7 @@ import usv_rl.gym_adapter  # noqa: F401  (registers usv_rl/USV-v0)
 from usv_rl import compose, make_env
 from usv_rl.env import EnvConfig, USVEnv
 from usv_rl.errors import UsvConfigError
+from usv_rl.geometry import cast_rays
 from usv_rl.maps import Map
 from usv_rl.rewards import RewardConfig
 
@@ -270,6 +271,50 @@ def test_partial_reset_senses_the_new_map_of_each_reset_boat():
         lone_next = alone.step(lone)["next"]
         assert torch.allclose(lone_next["position"][0], stepped["position"][i])
         assert torch.allclose(lone_next["ranges"][0], stepped["ranges"][i], atol=1e-4)
+
+
+def sector_oracle(td, maps, n_rays: int, per_beam: int, max_range: float) -> torch.Tensor:
+    """The least range over each beam's rays by the one-ray caster (tested against exact
+    segment intersection), one heading offset at a time."""
+    spacing = 2 * math.pi / (n_rays * per_beam)
+    rows = []
+    for i, index in enumerate(td["map_index"].tolist()):
+        m = maps[index]
+        rects = torch.tensor([m.obstacles], dtype=torch.float32).reshape(1, -1, 4)
+        per_ray = [
+            cast_rays(
+                td["position"][i : i + 1],
+                td["heading"][i : i + 1] + (k - (per_beam - 1) / 2) * spacing,
+                rects,
+                torch.ones(rects.shape[:2], dtype=torch.bool),
+                m.size,
+                n_rays,
+                max_range,
+            )
+            for k in range(per_beam)
+        ]
+        rows.append(torch.stack(per_ray).amin(0)[0])
+    return torch.stack(rows)
+
+
+def test_sector_beams_read_the_least_range_of_their_rays_at_reset_step_and_partial_reset():
+    cfg = compose(["map=random", "map.pool_size=4", "env.rays_per_beam=3"])
+    env = make_env(cfg, batch_size=4, seed=2)
+    maps = env.base_env.maps
+    td = env.reset()
+    assert td["ranges"].shape == (4, 16)
+    want = sector_oracle(td, maps, 16, 3, cfg.env.max_range_cells)
+    assert torch.allclose(td["ranges"], want, atol=1e-4)
+    for _ in range(3):
+        td["action"] = torch.full((4, 2), 0.4)
+        td = env.step(td)["next"]
+    assert torch.allclose(td["ranges"], sector_oracle(td, maps, 16, 3, 60.0), atol=1e-4)
+    td["_reset"] = torch.tensor([[True], [False], [True], [False]])
+    td = env.reset(td)
+    assert torch.allclose(td["ranges"], sector_oracle(td, maps, 16, 3, 60.0), atol=1e-4)
+    point = make_env(compose(["map=random", "map.pool_size=4"]), batch_size=4, seed=2).reset()
+    assert torch.equal(point["position"], make_env(cfg, batch_size=4, seed=2).reset()["position"])
+    assert (want < point["ranges"] - 1e-3).any()  # the sectors see more than the centre rays
 
 
 def rollout_positions(seed: int, steps: int = 60) -> tuple[torch.Tensor, torch.Tensor]:

@@ -198,6 +198,49 @@ def test_cast_rays_float64_matches_segment_intersection(n_rays):
     np.testing.assert_allclose(got.numpy(), want, atol=1e-9, rtol=0)
 
 
+@pytest.mark.parametrize(("n_rays", "rays_per_beam"), [(16, 4), (7, 3), (9, 2), (1, 5)])
+def test_sector_beams_are_the_least_of_their_rays_by_segment_intersection(n_rays, rays_per_beam):
+    """Beam j with k rays per beam: the least exact range over the k directions
+    heading + 2 pi j / n + (m - (k - 1) / 2) 2 pi / (n k), m = 0 .. k - 1."""
+    origin, heading, rects, mask = random_scene(
+        seed=300 + n_rays, n_boats=30, n_rects=8, dtype=torch.float64
+    )
+    size = torch.tensor([MAP_W, MAP_H], dtype=torch.float64)
+    got = cast_rays(origin, heading, rects, mask, size, n_rays, 12.0, rays_per_beam=rays_per_beam)
+    assert got.shape == (30, n_rays)
+    spacing = 2 * math.pi / (n_rays * rays_per_beam)
+    per_ray = [
+        exact_ranges(origin, heading + (m - (rays_per_beam - 1) / 2) * spacing, rects, mask,
+                     (MAP_W, MAP_H), n_rays, 12.0)
+        for m in range(rays_per_beam)
+    ]  # fmt: skip
+    np.testing.assert_allclose(got.numpy(), np.min(per_ray, axis=0), atol=1e-9, rtol=0)
+    one_ray = cast_rays(origin, heading, rects, mask, size, n_rays, 12.0)
+    assert (got < one_ray).any()  # some sectors see nearer than their centre ray
+    if rays_per_beam % 2 == 1:  # an odd k has a ray at the centre: never farther than it
+        assert np.all(got.numpy() <= one_ray.numpy() + 1e-12)
+
+
+def test_a_post_between_two_beams_is_seen_only_by_sector_beams():
+    # A 0.4-cell post 4 cells off at 15 deg: inside beam 0's sector of 8 beams (+-22.5 deg), 15
+    # deg from beam 0 and 30 from beam 1, so both point beams miss it (it spans +-2.9 deg).
+    angle = math.radians(15.0)
+    cx, cy = 5.0 + 4.0 * math.cos(angle), 7.0 + 4.0 * math.sin(angle)
+    post = [cx - 0.2, cy - 0.2, cx + 0.2, cy + 0.2]
+
+    def beams(per_beam):
+        return rays([5.0, 7.0], 0.0, [post], [True], n_rays=8, max_range=6.0,
+                    rays_per_beam=per_beam)[0]  # fmt: skip
+
+    assert beams(1)[:2].tolist() == [6.0, 6.0]
+    assert beams(2)[:2].tolist() == [6.0, 6.0]  # rays at +-11.25 deg: 3.75 deg off, a miss
+    # k = 3: rays at 0 and +-15 deg; the +15 deg ray runs through the post's centre and enters
+    # through its west face, x = cx - 0.2, at t = 4 - 0.2 / cos 15 deg. Beam 1's rays (30, 45,
+    # 60 deg) still miss it.
+    assert beams(3)[0].item() == pytest.approx(4.0 - 0.2 / math.cos(angle), abs=1e-5)
+    assert beams(3)[1].item() == 6.0
+
+
 def test_cast_rays_many_boats_cover_every_block():
     n_boats = 2 * geometry._BLOCK_BOATS_PER_THREAD * torch.get_num_threads() + 37
     origin, heading, rects, mask = random_scene(seed=5, n_boats=n_boats, n_rects=5)
@@ -358,6 +401,9 @@ def test_bad_arguments_raise_config_errors():
     for max_range in [0.0, -1.0, 1e9]:
         with pytest.raises(UsvConfigError, match="max_range"):
             cast_rays(origin, heading, rects, mask, (MAP_W, MAP_H), 4, max_range)
+    for per_beam in [0, 2.0, True]:
+        with pytest.raises(UsvConfigError, match="rays_per_beam"):
+            cast_rays(origin, heading, rects, mask, (MAP_W, MAP_H), 4, 5.0, rays_per_beam=per_beam)
 
 
 def test_compiled_falls_back_to_eager_when_compiling_fails(monkeypatch):

@@ -115,23 +115,29 @@ def marched(origin, direction, centers, radius, max_range, step=1e-3):
     return float(t[inside.nonzero()[0, 0]]) if bool(inside.any()) else max_range
 
 
-def test_the_beams_see_the_ships_and_the_rectangles_as_a_brute_force_march_does():
+@pytest.mark.parametrize("rays_per_beam", [1, 3])
+def test_the_beams_see_the_ships_and_the_rectangles_as_a_brute_force_march_does(rays_per_beam):
+    """Each beam: the least over its rays (``env.rays_per_beam``, spread across its sector) of
+    the marched range to a ship disc, and the rectangles' range as the env without ships reads
+    it."""
     rect = (100.0, 120.0, 120.0, 140.0)  # west of the track
     walled = Map((320, 320), 5.0, (160.0, 40.0), (160.0, 280.0), (rect,), name="walled")
     cfg = TrafficConfig(mode="imazu", case=5)
-    env = env_of(cfg, maps=(walled,))
+    env = env_of(cfg, maps=(walled,), rays_per_beam=rays_per_beam)
     ships_td = env.reset()
-    calm = env_of(TrafficConfig(), maps=(walled,))  # the rectangles alone
-    calm_td = calm.reset()
+    calm = env_of(TrafficConfig(), maps=(walled,), rays_per_beam=rays_per_beam)
+    calm_td = calm.reset()  # the rectangles alone
     for _ in range(18):  # the ships come within the 60-cell range
         ships_td = env.step(ships_td.set("action", STRAIGHT))["next"]
         calm_td = calm.step(calm_td.set("action", STRAIGHT))["next"]
     origin, heading = ships_td["position"][0], ships_td["heading"][:1]
-    directions = beam_directions(heading, 16)[0]
+    spacing = 2 * math.pi / (16 * rays_per_beam)
+    offsets = [(k - (rays_per_beam - 1) / 2) * spacing for k in range(rays_per_beam)]
+    directions = [beam_directions(heading + offset, 16)[0] for offset in offsets]
     centers = ships_td["ship_position"][0][ships_td["ship_mask"][0]]
     seen = 0
     for j in range(16):
-        to_ship = marched(origin, directions[j], centers, cfg.radius_cells, 60.0)
+        to_ship = min(marched(origin, d[j], centers, cfg.radius_cells, 60.0) for d in directions)
         want = min(to_ship, float(calm_td["ranges"][0, j]))
         assert float(ships_td["ranges"][0, j]) == pytest.approx(want, abs=2e-3)
         seen += to_ship < float(calm_td["ranges"][0, j])

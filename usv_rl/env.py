@@ -46,7 +46,13 @@ from usv_rl.dynamics import (
 from usv_rl.errors import UsvConfigError
 from usv_rl.fields import as_schema, check_fields, ranged
 from usv_rl.fossen_compiled import fossen_step_to_refs_compiled
-from usv_rl.geometry import points_in_rects, ray_lines, rects_by_side
+from usv_rl.geometry import (
+    beam_lines,
+    beam_minima,
+    beam_offset_rad,
+    points_in_rects,
+    rects_by_side,
+)
 from usv_rl.map_config import Resample, map_pool
 from usv_rl.maps import Map, stack_obstacles
 from usv_rl.rewards import REWARD_TERMS, RewardConfig
@@ -103,6 +109,9 @@ class EnvConfig:
     action_space: ActionSpace = ActionSpace.continuous
     speed_control: bool = False  # false: the speed command is ignored, every step at full speed
     n_rays: int = ranged(16, ge=1)
+    # 1: each beam is one ray (the paper). k > 1: each beam reads the least range of k rays
+    # spread evenly across its 360/n_rays degrees, so an obstacle between two beams is seen.
+    rays_per_beam: int = ranged(1, ge=1)
     max_range_cells: float = ranged(60.0, gt=0)
     goal_radius_cells: float = ranged(5.0, ge=0)
     max_steps: int = ranged(500, ge=1)
@@ -247,6 +256,7 @@ class USVEnv(EnvBase):
             turn_threshold_deg=env_cfg.turn_threshold_deg,
             goal_radius_cells=env_cfg.goal_radius_cells,
             n_rays=env_cfg.n_rays,
+            rays_per_beam=env_cfg.rays_per_beam,
             max_range_cells=env_cfg.max_range_cells,
             size_cells=self.map_size_cells,
             cell_size_m=self.cell_size_m,
@@ -332,6 +342,10 @@ class USVEnv(EnvBase):
     def _sides_of(self, map_index: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Each boat's rectangles side-major [4, K, N] and padding [K, N] (see geometry)."""
         return rects_by_side(self._pool_rects[map_index], self._pool_mask[map_index])
+
+    def _beam_lines(self, heading: torch.Tensor) -> tuple:
+        """The ray lines of every beam's rays (``env.rays_per_beam``) at ``heading`` [N]."""
+        return beam_lines(heading, self.env_cfg.n_rays, self.env_cfg.rays_per_beam)
 
     def _ranges(self, x: torch.Tensor, y: torch.Tensor, lines: tuple) -> torch.Tensor:
         """Ranges [N, n_rays] from positions as x, y rows [N] and the heading's ray lines."""
@@ -493,11 +507,11 @@ class USVEnv(EnvBase):
         terms = TensorDict({term: zeros.clone() for term in REWARD_TERMS}, batch_size=[n])
         if partial:
             x, y = self._xy[0][index], self._xy[1][index]
-            lines = ray_lines(self._heading[index], self.env_cfg.n_rays)
+            lines = self._beam_lines(self._heading[index])
             fresh = self._sense(x, y, lines, self._sides[..., index])
             ranges = self._ranges_now.index_copy(0, index, fresh)
         else:
-            ranges = self._ranges(*self._xy, ray_lines(self._heading, self.env_cfg.n_rays))
+            ranges = self._ranges(*self._xy, self._beam_lines(self._heading))
         self._ranges_now = ranges  # the rectangles' ranges: the ships' are added on each call
         if self.traffic_cfg.enabled:
             self._reset_ships(reset)
@@ -581,15 +595,17 @@ class USVEnv(EnvBase):
         """The rectangles' ``ranges`` [N, R] with the target ships in them; sets the radial
         speed of what each beam hit."""
         ships = self._ships
+        n_rays, per_beam = self.env_cfg.n_rays, self.env_cfg.rays_per_beam
         to_ships, index = beam_ship_hits(
             self._position,
-            self._heading,
+            self._heading - beam_offset_rad(n_rays, per_beam),  # as beam_lines
             ships.position,
             self.traffic_cfg.radius_cells,
             ships.mask,
-            self.env_cfg.n_rays,
+            n_rays * per_beam,
             self.env_cfg.max_range_cells,
         )
+        to_ships, index = beam_minima(to_ships, per_beam, index)
         if self._observes(ObservationComponent.beam_speed):
             index = torch.where(to_ships < ranges, index, -1)
             self._beam_speed = beam_radial_speeds(

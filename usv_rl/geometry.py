@@ -55,25 +55,64 @@ def cast_rays(
     n_rays: int,
     max_range: float,
     *,
+    rays_per_beam: int = 1,
     compiled: bool = False,
 ) -> torch.Tensor:
     """Exact range [N, n_rays] to the first rectangle or map border, beam j at heading+2*pi*j/n.
 
     Ranges are clipped to `max_range`; an origin inside a rectangle, on or outside the border
-    gives 0 on every beam. `compiled=True` runs a `torch.compile`d version (falls back to eager).
+    gives 0 on every beam. `rays_per_beam` > 1 makes each beam a sector: the least range of
+    that many rays spread evenly across its 2*pi/n (`beam_lines`, `beam_minima`).
+    `compiled=True` runs a `torch.compile`d version (falls back to eager).
     """
     _check_rays(n_rays, max_range)
+    _check_rays_per_beam(rays_per_beam)
     dtype = origin.dtype
     sides, _ = _rects_by_side(rects, mask, dtype)
     size = _size_rows(size_cells, origin.shape[0], dtype, origin.device)
     x, y = origin.T.contiguous()  # one contiguous row per coordinate: the kernels vectorise
-    inv_x, inv_y, flip = ray_lines(heading.to(dtype), n_rays)
-    args = (x, y, inv_x, inv_y, flip, sides, size[:, 0], size[:, 1], n_rays % 2 == 0, max_range)
-    if compiled:
-        ranges = ranges_from_lines_compiled(*args)
-        if ranges is not None:
-            return ranges
-    return ranges_from_lines(*args, blocked=True)
+    inv_x, inv_y, flip = beam_lines(heading.to(dtype), n_rays, rays_per_beam)
+    paired = (n_rays * rays_per_beam) % 2 == 0
+    args = (x, y, inv_x, inv_y, flip, sides, size[:, 0], size[:, 1], paired, max_range)
+    ranges = ranges_from_lines_compiled(*args) if compiled else None
+    if ranges is None:  # eager, or compiling failed
+        ranges = ranges_from_lines(*args, blocked=True)
+    return beam_minima(ranges, rays_per_beam)[0]
+
+
+def _check_rays_per_beam(rays_per_beam: int) -> None:
+    if isinstance(rays_per_beam, bool) or not isinstance(rays_per_beam, int) or rays_per_beam < 1:
+        raise UsvConfigError(f"rays_per_beam: {rays_per_beam!r} must be an integer >= 1")
+
+
+def beam_offset_rad(n_rays: int, rays_per_beam: int) -> float:
+    """How far a sector beam's first ray lies clockwise of the beam's centre, in radians."""
+    return (rays_per_beam - 1) / 2 * 2 * math.pi / (n_rays * rays_per_beam)
+
+
+def beam_lines(
+    heading: torch.Tensor, n_rays: int, rays_per_beam: int = 1
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """`ray_lines` of `n_rays * rays_per_beam` rays, ray j*k + m of beam j at
+    heading + 2*pi*j/n + (m - (k - 1)/2) * 2*pi/(n*k): k rays centred on each beam's heading."""
+    if rays_per_beam == 1:
+        return ray_lines(heading, n_rays)
+    offset = beam_offset_rad(n_rays, rays_per_beam)
+    return ray_lines(heading - offset, n_rays * rays_per_beam)
+
+
+def beam_minima(
+    ranges: torch.Tensor, rays_per_beam: int, index: torch.Tensor | None = None
+) -> tuple[torch.Tensor, torch.Tensor | None]:
+    """Per beam, the least of its rays' ``ranges`` [N, n*k] -> [N, n], and the ``index`` [N, n*k]
+    (e.g. of the ship each ray hit) of the ray that gave it."""
+    if rays_per_beam == 1:
+        return ranges, index
+    n = ranges.shape[0]
+    least, which = ranges.view(n, -1, rays_per_beam).min(dim=-1)
+    if index is not None:
+        index = index.view(n, -1, rays_per_beam).gather(-1, which[..., None]).squeeze(-1)
+    return least, index
 
 
 def _check_rays(n_rays: int, max_range: float) -> None:

@@ -13,9 +13,10 @@ import torch
 
 from usv_rl.dynamics import KinematicParams, kinematic_step, wrap_angle
 from usv_rl.geometry import (
+    beam_lines,
+    beam_minima,
     ranges_from_lines,
     ranges_from_lines_compiled,
-    ray_lines,
     segment_hits_sides,
     segment_point_distance,
 )
@@ -31,6 +32,7 @@ def make_step_functions(
     turn_threshold_deg: float,
     goal_radius_cells: float,
     n_rays: int,
+    rays_per_beam: int,
     max_range_cells: float,
     size_cells: Sequence[int],
     cell_size_m: float,
@@ -48,8 +50,9 @@ def make_step_functions(
     ``ship_mask`` [N, S]), both also find each ship's least distance during the step
     (``separation`` [N, S], inf for padding) and whether the boat hit one (``ship_hit``).
     ``sense``
-    casts the rays from the final positions (the eager blocked kernel, or compiled with a
-    fallback to it). Positions come as separate x and y rows [N] (contiguous), rectangles as
+    casts the rays (``rays_per_beam`` per beam, each beam the least of its rays) from the final
+    positions (the eager blocked kernel, or compiled with a fallback to it). Positions come as
+    separate x and y rows [N] (contiguous), rectangles as
     :func:`usv_rl.geometry.rects_by_side` sides, so that they compile (``env.compiled_step``)
     to loops that vectorise over boats. Moving and sensing are two graphs on purpose: the ray
     kernel must read the lines and positions as finished buffers; fused into one graph,
@@ -112,7 +115,7 @@ def make_step_functions(
             "turns": turns + new_turn.long(),
             "collisions": collisions + collided.long(),
             "reached_goal": reached_goal | reached,
-            "lines": ray_lines(new_heading, n_rays),
+            "lines": beam_lines(new_heading, n_rays, rays_per_beam),
         }
 
     def kinematic_outcome(x0, y0, heading, steer, speed, *rest):
@@ -125,11 +128,11 @@ def make_step_functions(
         return outcome(x0, y0, x1, y1, new_heading, heading_change, travelled_m, *rest)
 
     def sense(x, y, lines, sides, compiled: bool = False):
-        args = (x, y, *lines, sides, width, height, n_rays % 2 == 0, max_range)
-        if compiled:
-            ranges = ranges_from_lines_compiled(*args)
-            if ranges is not None:  # None: compiling failed, use the eager kernel
-                return ranges
-        return ranges_from_lines(*args, blocked=True)
+        paired = (n_rays * rays_per_beam) % 2 == 0
+        args = (x, y, *lines, sides, width, height, paired, max_range)
+        ranges = ranges_from_lines_compiled(*args) if compiled else None
+        if ranges is None:  # eager, or compiling failed
+            ranges = ranges_from_lines(*args, blocked=True)
+        return beam_minima(ranges, rays_per_beam)[0]
 
     return outcome, kinematic_outcome, sense
