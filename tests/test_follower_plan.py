@@ -262,3 +262,13 @@ def test_cli_bad_arguments_exit_2(capsys, monkeypatch, tmp_path, args, message):
     lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == 1 and message in lines[0], lines
     assert not list(tmp_path.iterdir())  # nothing written
+
+
+def test_planners_sail_from_the_map_start_whatever_the_training_starts():
+    """Exploring starts are for training: a plan from the start is sailed from the start."""
+    cfg = compose(["env.start_anywhere_fraction=1.0"], "plan")
+    m = door_map()
+    record, per_boat, _ = plan_and_sail(cfg, maps=[m, m, m])
+    for track in per_boat["trajectories"]:
+        assert track[0].tolist() == pytest.approx(list(m.start))
+    assert record["success_rate"] == 1.0

@@ -707,6 +707,13 @@ class USVEnv(EnvBase):
             self._encounter_seed = int(seed)  # the random encounters of map.resample=fixed
 
 
+def at_map_starts(cfg: Any) -> Any:
+    """``cfg`` for sailing maps as they are: every episode at its map's start, on a fixed map
+    (no exploring starts, no per-episode map draw): evaluations and planners sail this way."""
+    fixed = {"env": {"start_anywhere_fraction": 0.0}, "map": {"resample": "fixed"}}
+    return OmegaConf.merge(cfg, fixed)
+
+
 def make_env(
     cfg: Any,
     batch_size: int = 1,

@@ -29,7 +29,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 
 from usv_rl.colreg import give_way_scores, stand_on_scores
 from usv_rl.encounters import Encounter, classify, closest_approach
-from usv_rl.env import make_env
+from usv_rl.env import at_map_starts, make_env
 from usv_rl.errors import UsvConfigError
 from usv_rl.map_config import map_pool
 from usv_rl.maps import Map
@@ -272,10 +272,7 @@ def evaluation_sets(cfg: Any) -> dict[str, tuple[list, Any]]:
     """The maps and env config of each evaluation set: the training map(s), held-out maps, and
     the Imazu cases of ``budget.eval_imazu_cases``."""
     budget = cfg.budget
-    # every set starts at its map's start (no exploring starts) on fixed maps
-    plain = OmegaConf.merge(
-        cfg, {"env": {"start_anywhere_fraction": 0.0}, "map": {"resample": "fixed"}}
-    )
+    plain = at_map_starts(cfg)
     jittered = OmegaConf.merge(
         plain,
         {

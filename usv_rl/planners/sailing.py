@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 from omegaconf import OmegaConf
 
-from usv_rl.env import DISCRETE5_STEER, ActionSpace, make_env
+from usv_rl.env import DISCRETE5_STEER, ActionSpace, at_map_starts, make_env
 from usv_rl.errors import UsvConfigError
 from usv_rl.evaluation import episode_bounds_m, run_episodes, summarize
 from usv_rl.fields import as_schema, check_fields, ranged
@@ -137,7 +137,7 @@ def plan_and_sail(
     shortest_m = [shortest_path_length_m(m, clearance) for m in maps]
 
     # the follower is a few tensor ops per step: planners sail on the CPU whatever cfg.device is
-    sail_cfg = OmegaConf.merge(cfg, {"map": {"resample": "fixed"}, "device": "cpu"})
+    sail_cfg = OmegaConf.merge(at_map_starts(cfg), {"device": "cpu"})  # no exploring starts
     env = make_env(sail_cfg, batch_size=len(maps), maps=maps)
     discrete = DISCRETE5_STEER if sail_cfg.env.action_space == ActionSpace.discrete5 else None
     follower = LOSFollower(
