@@ -221,9 +221,19 @@ def test_sector_beams_are_the_least_of_their_rays_by_segment_intersection(n_rays
         assert np.all(got.numpy() <= one_ray.numpy() + 1e-12)
 
 
+def test_beam_minima_by_hand():
+    """Two beams of three rays: each beam's least range, and the index of the ray that gave it."""
+    ranges = torch.tensor([[5.0, 2.0, 7.0, 9.0, 9.5, 4.0]])
+    index = torch.tensor([[10, 11, 12, 20, 21, 22]])
+    least, which = geometry.beam_minima(ranges, 3, index)
+    assert least.tolist() == [[2.0, 4.0]] and which.tolist() == [[11, 22]]
+    same, none = geometry.beam_minima(ranges, 1)
+    assert same is ranges and none is None
+
+
 def test_a_post_between_two_beams_is_seen_only_by_sector_beams():
     # A 0.4-cell post 4 cells off at 15 deg: inside beam 0's sector of 8 beams (+-22.5 deg), 15
-    # deg from beam 0 and 30 from beam 1, so both point beams miss it (it spans +-2.9 deg).
+    # deg from beam 0 and 30 from beam 1, so both point beams miss it (it spans about +-3.5 deg).
     angle = math.radians(15.0)
     cx, cy = 5.0 + 4.0 * math.cos(angle), 7.0 + 4.0 * math.sin(angle)
     post = [cx - 0.2, cy - 0.2, cx + 0.2, cy + 0.2]
@@ -431,6 +441,20 @@ def test_compiled_matches_oracle():
     got = cast_rays(origin, heading, rects, mask, (MAP_W, MAP_H), 16, 9.0, compiled=True)
     want = exact_ranges(origin, heading, rects, mask, (MAP_W, MAP_H), 16, 9.0)
     assert (np.abs(got.double().numpy() - want) <= 1e-3).mean() > 0.999
+
+
+@pytest.mark.skipif(not os.environ.get("USV_TEST_COMPILE"), reason="slow: set USV_TEST_COMPILE=1")
+def test_compiled_sector_beams_match_the_oracle():
+    origin, heading, rects, mask = random_scene(seed=12, n_boats=64, n_rects=6)
+    got = cast_rays(
+        origin, heading, rects, mask, (MAP_W, MAP_H), 16, 9.0, rays_per_beam=3, compiled=True
+    )
+    spacing = 2 * math.pi / 48
+    per_ray = [
+        exact_ranges(origin, heading + m * spacing, rects, mask, (MAP_W, MAP_H), 16, 9.0)
+        for m in (-1, 0, 1)
+    ]
+    assert (np.abs(got.double().numpy() - np.min(per_ray, axis=0)) <= 1e-3).mean() > 0.999
 
 
 # ----------------------------------------------------------------------------- segments

@@ -156,6 +156,28 @@ def test_beam_speed_is_the_hit_ships_speed_along_the_beam():
     assert "beam_speed" not in env_of(TrafficConfig(mode="imazu", case=1)).reset().keys()  # noqa: SIM118
 
 
+def test_a_sector_beam_reports_the_speed_of_a_ship_only_an_off_centre_ray_hits():
+    """Head-on, the ship moved one cell more than its radius east of the own track: beam 0's
+    centre ray misses it, its -7.5 deg ray (rays_per_beam=3) hits it. The beam then reads the
+    ship's speed along the beam, -5 cells a step, as a point beam on the ship would."""
+    observation = [*EnvConfig().observation, "beam_speed"]
+    cfg = TrafficConfig(mode="imazu", case=1)
+    reads = {}
+    for per_beam in (1, 3):
+        env = env_of(cfg, observation=observation, rays_per_beam=per_beam)
+        td = env.reset()
+        for _ in range(20):
+            td = env.step(td.set("action", STRAIGHT))["next"]
+        gap = float(env._ships.position[0, 0, 1] - td["position"][0, 1])  # north of us
+        lateral = cfg.radius_cells + 1.0
+        assert abs((gap - 10.0) * math.tan(math.radians(7.5)) - lateral) < cfg.radius_cells
+        env._ships.position = env._ships.position + torch.tensor([lateral, 0.0])
+        td = env.step(td.set("action", STRAIGHT))["next"]
+        reads[per_beam] = (float(td["ranges"][0, 0]), float(td["beam_speed"][0, 0]))
+    assert reads[1] == (60.0, 0.0)  # the point beam misses it
+    assert reads[3][0] < 60.0 and reads[3][1] == pytest.approx(-5.0, abs=1e-4)
+
+
 @pytest.mark.parametrize("kind", list(EncounterKind))
 def test_random_encounters_have_the_drawn_kind_dcpa_and_tcpa(kind):
     cfg = TrafficConfig(mode="random", n_ships=3, random=RandomEncounterConfig(kinds=[kind]))

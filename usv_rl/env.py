@@ -343,7 +343,7 @@ class USVEnv(EnvBase):
         """Each boat's rectangles side-major [4, K, N] and padding [K, N] (see geometry)."""
         return rects_by_side(self._pool_rects[map_index], self._pool_mask[map_index])
 
-    def _beam_lines(self, heading: torch.Tensor) -> tuple:
+    def _beam_lines(self, heading: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """The ray lines of every beam's rays (``env.rays_per_beam``) at ``heading`` [N]."""
         return beam_lines(heading, self.env_cfg.n_rays, self.env_cfg.rays_per_beam)
 

@@ -6,7 +6,7 @@ Rectangles are `(x_min, y_min, x_max, y_max)` in cells and closed, one padded se
 keeps the dtype of the positions it is given (float32 by default).
 
 Ray casting is the slab method, arranged for speed on CPU:
-- beams j and j + n/2 lie on one line, so one slab interval per line gives both beams; each line
+- rays j and j + n/2 lie on one line, so one slab interval per line gives both rays; each line
   is oriented so that its y component is >= 0, which fixes the order of the y slab bounds;
 - boats are the contiguous axis ([K, lines, N] temporaries, origins as separate x and y rows,
   so that every load in the inner loop is contiguous and vectorises) and the eager kernel runs in
@@ -20,8 +20,8 @@ identity and in-place version), so an env that passes the same tensors every ste
 them once. `cast_rays(..., compiled=True)` runs the same maths through `torch.compile`.
 
 For a caller that compiles its own step (the env's `compiled_step`), the pieces are pure tensor
-functions without caches: `rects_by_side` (once per map change), `ray_lines`,
-`ranges_from_lines[_compiled]` and `segment_hits_sides`.
+functions without caches: `rects_by_side` (once per map change), `beam_lines` (`ray_lines` of
+each beam's rays), `ranges_from_lines[_compiled]`, `beam_minima` and `segment_hits_sides`.
 """
 
 from __future__ import annotations
@@ -91,7 +91,7 @@ def beam_offset_rad(n_rays: int, rays_per_beam: int) -> float:
 
 
 def beam_lines(
-    heading: torch.Tensor, n_rays: int, rays_per_beam: int = 1
+    heading: torch.Tensor, n_rays: int, rays_per_beam: int
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """`ray_lines` of `n_rays * rays_per_beam` rays, ray j*k + m of beam j at
     heading + 2*pi*j/n + (m - (k - 1)/2) * 2*pi/(n*k): k rays centred on each beam's heading."""
@@ -109,9 +109,9 @@ def beam_minima(
     if rays_per_beam == 1:
         return ranges, index
     n = ranges.shape[0]
-    least, which = ranges.view(n, -1, rays_per_beam).min(dim=-1)
+    least, which = ranges.reshape(n, -1, rays_per_beam).min(dim=-1)
     if index is not None:
-        index = index.view(n, -1, rays_per_beam).gather(-1, which[..., None]).squeeze(-1)
+        index = index.reshape(n, -1, rays_per_beam).gather(-1, which[..., None]).squeeze(-1)
     return least, index
 
 
