@@ -225,11 +225,22 @@ def check_turn_aware(cfg: DictConfig, default: DictConfig) -> None:
     assert list(cfg.env.observation) == [*default.env.observation, "turn_direction"]
 
 
+def check_exploring_starts(cfg: DictConfig, default: DictConfig) -> None:
+    assert (default.env.start_anywhere_fraction, cfg.env.start_anywhere_fraction) == (0.0, 0.5)
+    difference = {
+        key
+        for key, value in leaves(as_plain(cfg)).items()
+        if leaves(as_plain(default))[key] != value
+    }
+    assert difference == {"env.start_anywhere_fraction"}
+
+
 CLAIMS: dict[str, Callable[[DictConfig, DictConfig], None]] = {
     "turn_aware": check_turn_aware,
     "few_turns": check_few_turns,
     "dynamic_disturbed": check_dynamic_disturbed,
     "cluttered_generalisation": check_cluttered_generalisation,
+    "exploring_starts": check_exploring_starts,
     "no_macro_reward": check_no_macro_reward,
     "paper_reward": check_paper_reward,
 }
