@@ -119,9 +119,9 @@ class EnvConfig:
     turn_threshold_deg: float = ranged(10.0, ge=0, le=180)
     start_jitter_cells: float = ranged(0.0, ge=0)  # uniform start offset in [-j, j] per axis
     start_heading_jitter_deg: float = ranged(0.0, ge=0, le=180)  # uniform heading offset
-    # Exploring starts (training only; evaluations start at the map's start): this fraction of
-    # episodes starts anywhere free, at least start_clearance_cells from obstacles, the border
-    # and the goal, with a uniform heading.
+    # Exploring starts (training only; evaluations and planners start at the map's start, see
+    # at_map_starts): this fraction of episodes starts anywhere free, at least
+    # start_clearance_cells from obstacles, the border and the goal, with a uniform heading.
     start_anywhere_fraction: float = ranged(0.0, ge=0, le=1)
     start_clearance_cells: float = ranged(5.0, ge=0)
     compiled_sensor: bool = False  # torch.compile the ray caster (~3x faster, compiles per batch)
