@@ -21,7 +21,8 @@ them once. `cast_rays(..., compiled=True)` runs the same maths through `torch.co
 
 For a caller that compiles its own step (the env's `compiled_step`), the pieces are pure tensor
 functions without caches: `rects_by_side` (once per map change), `beam_lines` (`ray_lines` of
-each beam's rays), `ranges_from_lines[_compiled]`, `beam_minima` and `segment_hits_sides`.
+each beam's rays), `beam_ranges` (`ranges_from_lines[_compiled]`, then `beam_minima`) and
+`segment_hits_sides`.
 """
 
 from __future__ import annotations
@@ -71,9 +72,29 @@ def cast_rays(
     sides, _ = _rects_by_side(rects, mask, dtype)
     size = _size_rows(size_cells, origin.shape[0], dtype, origin.device)
     x, y = origin.T.contiguous()  # one contiguous row per coordinate: the kernels vectorise
-    inv_x, inv_y, flip = beam_lines(heading.to(dtype), n_rays, rays_per_beam)
+    lines = beam_lines(heading.to(dtype), n_rays, rays_per_beam)
+    args = (x, y, lines, sides, size[:, 0], size[:, 1], n_rays, rays_per_beam, max_range)
+    return beam_ranges(*args, compiled=compiled)
+
+
+def beam_ranges(
+    x: torch.Tensor,
+    y: torch.Tensor,
+    lines: tuple[torch.Tensor, torch.Tensor, torch.Tensor],
+    sides: torch.Tensor,
+    width: torch.Tensor | float,
+    height: torch.Tensor | float,
+    n_rays: int,
+    rays_per_beam: int,
+    max_range: float,
+    *,
+    compiled: bool = False,
+) -> torch.Tensor:
+    """Ranges [N, n_rays] of each beam, the least of its rays, from origins x, y [N],
+    `beam_lines` and `rects_by_side` sides: the compiled kernel when `compiled` (the eager
+    blocked one if compiling fails), else the eager one."""
     paired = (n_rays * rays_per_beam) % 2 == 0
-    args = (x, y, inv_x, inv_y, flip, sides, size[:, 0], size[:, 1], paired, max_range)
+    args = (x, y, *lines, sides, width, height, paired, max_range)
     ranges = ranges_from_lines_compiled(*args) if compiled else None
     if ranges is None:  # eager, or compiling failed
         ranges = ranges_from_lines(*args, blocked=True)

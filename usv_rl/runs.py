@@ -18,7 +18,7 @@ from omegaconf import OmegaConf
 
 from usv_rl.algos import make_agent, restore_evaluated_policy
 from usv_rl.checkpoint import CHECKPOINT_NAME, load_checkpoint
-from usv_rl.env import make_env
+from usv_rl.env import at_map_starts, make_env
 from usv_rl.errors import UsvConfigError
 from usv_rl.evaluation import HELD_OUT, episode_bounds_m, evaluation_sets, run_episodes
 from usv_rl.jsonfile import plain
@@ -59,10 +59,10 @@ def set_info(cfg: Any) -> tuple[dict[str, Any], dict[str, float | None]]:
 
 
 def figure_cfg(cfg: Any) -> Any:
-    """``cfg`` without start jitter, on a fixed map, on the CPU (a table may be drawn where
-    its runs' GPU is not): the Figure-4 rollouts."""
+    """``cfg`` at the map's start (:func:`at_map_starts`) without jitter, on the CPU (a table
+    may be drawn where its runs' GPU is not): the Figure-4 rollouts."""
     still = {"start_jitter_cells": 0.0, "start_heading_jitter_deg": 0.0}
-    return OmegaConf.merge(cfg, {"env": still, "map": {"resample": "fixed"}, "device": "cpu"})
+    return OmegaConf.merge(at_map_starts(cfg), {"env": still, "device": "cpu"})
 
 
 def greedy_paths(cfg: Any, checkpoint: Path) -> tuple[dict[str, Any], dict[str, Any]]:

@@ -14,9 +14,7 @@ import torch
 from usv_rl.dynamics import KinematicParams, kinematic_step, wrap_angle
 from usv_rl.geometry import (
     beam_lines,
-    beam_minima,
-    ranges_from_lines,
-    ranges_from_lines_compiled,
+    beam_ranges,
     segment_hits_sides,
     segment_point_distance,
 )
@@ -128,11 +126,7 @@ def make_step_functions(
         return outcome(x0, y0, x1, y1, new_heading, heading_change, travelled_m, *rest)
 
     def sense(x, y, lines, sides, compiled: bool = False):
-        paired = (n_rays * rays_per_beam) % 2 == 0
-        args = (x, y, *lines, sides, width, height, paired, max_range)
-        ranges = ranges_from_lines_compiled(*args) if compiled else None
-        if ranges is None:  # eager, or compiling failed
-            ranges = ranges_from_lines(*args, blocked=True)
-        return beam_minima(ranges, rays_per_beam)[0]
+        args = (x, y, lines, sides, width, height, n_rays, rays_per_beam, max_range)
+        return beam_ranges(*args, compiled=compiled)
 
     return outcome, kinematic_outcome, sense
