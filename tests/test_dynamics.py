@@ -518,6 +518,27 @@ def test_the_compiled_sine_and_cosine_are_libms_to_a_few_ulps():
     np.testing.assert_allclose(cos, np.cos(x), rtol=0, atol=1e-15)
 
 
+def test_the_compiled_wave_forces_are_table_3s():
+    """The kernel's tau_w from one (sin, cos) pair by the angle sums: Table 3's three phases."""
+    import numba
+
+    from usv_rl.fossen_compiled import _wave
+
+    @numba.njit
+    def waves(t, gain):
+        out = np.empty((t.size, 3))
+        for i in range(t.size):
+            out[i, 0], out[i, 1], out[i, 2] = _wave(t[i], gain)
+        return out
+
+    t = np.linspace(0.0, 20_000.0, 10_001)  # four 500-step episodes of 10 s steps
+    w = 0.001 * t
+    want = 1.7 * np.stack(
+        [np.sin(w + 0.3 * np.pi), np.cos(w + 0.1 * np.pi), np.sin(w + 0.2 * np.pi)], axis=1
+    )
+    np.testing.assert_allclose(waves(t, 1.7), want, rtol=0, atol=1e-14)
+
+
 def test_the_parallel_compiled_path_is_the_serial_one():
     """Over 512 boats with two threads the blocks of boats run in parallel: the same result."""
     from usv_rl.fossen_compiled import BLOCK

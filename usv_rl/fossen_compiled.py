@@ -25,11 +25,21 @@ from usv_rl.dynamics import Flows, Fossen3DOFParams, fixed_flows, inverse_mass
 if "NUMBA_THREADING_LAYER" not in os.environ:  # a user's choice stands
     numba.config.THREADING_LAYER = "workqueue"
 TWO_PI = 2.0 * math.pi
+# the wave phases of Table 3 (0.3 pi, 0.1 pi, 0.2 pi), for the angle-sum identities in _wave
+SIN_03PI, COS_03PI = math.sin(0.3 * math.pi), math.cos(0.3 * math.pi)
+SIN_01PI, COS_01PI = math.sin(0.1 * math.pi), math.cos(0.1 * math.pi)
+SIN_02PI, COS_02PI = math.sin(0.2 * math.pi), math.cos(0.2 * math.pi)
 PIO2_HI = 1.5707963267341256  # pi / 2 in two parts (Cody-Waite): hi has 33 significant bits,
 PIO2_LO = 6.077100506506192e-11  # so q * PIO2_HI is exact for |q| < 2^20
 # FMAs, reciprocals of constants, no NaN / signed-zero care, but never reassociation: the
 # two-part argument reduction above needs its order.
 BLOCK = 512  # boats per parallel task (a batch of at most this many runs on the calling thread)
+# fdlibm's (k_sin.c, k_cos.c) minimax coefficients of sin t = t + t^3 (S1 + t^2 S2 + ...) and
+# cos t = 1 - t^2 / 2 + t^4 (C1 + t^2 C2 + ...) on |t| <= pi/4, errors below 2^-58
+S1, S2, S3 = -1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04
+S4, S5, S6 = 2.75573137070700676789e-06, -2.50507602534068634195e-08, 1.58969099521155010221e-10
+C1, C2, C3 = 4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05
+C4, C5, C6 = -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11
 FASTMATH = {"nnan", "ninf", "nsz", "contract", "arcp"}
 
 
@@ -37,19 +47,13 @@ FASTMATH = {"nnan", "ninf", "nsz", "contract", "arcp"}
 def _sincos(x):
     """(sin x, cos x) to within a few ulps for |x| < 1e6, branch-free so that the loop over
     boats vectorises (a call to libm's sin and cos would not): x = q pi/2 + t, |t| <= pi/4,
-    Taylor series of sin t and cos t to t^17 and t^16 (remainders below 1e-17), then the
-    quadrant's signs and swap."""
+    fdlibm's minimax polynomials for sin t and cos t on [-pi/4, pi/4] (its __kernel_sin and
+    __kernel_cos, without the last-ulp corrections), then the quadrant's signs and swap."""
     q = math.floor(x * (2.0 / math.pi) + 0.5)
     t = (x - q * PIO2_HI) - q * PIO2_LO
-    t2 = t * t
-    sin_t = t
-    cos_t = 1.0
-    term_s, term_c = t, 1.0
-    for n in range(1, 9):  # unrolled by the compiler: t^(2n+1)/(2n+1)! and t^(2n)/(2n)!
-        term_s = -term_s * t2 / ((2 * n) * (2 * n + 1))
-        term_c = -term_c * t2 / ((2 * n - 1) * (2 * n))
-        sin_t += term_s
-        cos_t += term_c
+    z = t * t
+    sin_t = t + t * z * (S1 + z * (S2 + z * (S3 + z * (S4 + z * (S5 + z * S6)))))
+    cos_t = 1.0 - 0.5 * z + z * z * (C1 + z * (C2 + z * (C3 + z * (C4 + z * (C5 + z * C6)))))
     quadrant = q - 4.0 * math.floor(q * 0.25)  # q mod 4 in {0, 1, 2, 3}
     odd = quadrant - 2.0 * math.floor(quadrant * 0.5)  # 1: sin and cos swap places
     sin_x = odd * cos_t + (1.0 - odd) * sin_t
@@ -65,10 +69,21 @@ def _wrap(x):
 
 
 @numba.njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
-def _rhs(psi, u, v, r, tau_u, tau_r, t, k, cx, cy, wx, wy):
-    """(x_dot, y_dot, psi_dot, u_dot, v_dot, r_dot): eqs. 9-10, disturbances scaled by their
-    switches (k[18] the wave gain, k[19] the wind: 0 when off), so that nothing branches; the
-    boat's current (cx, cy) and wind (wx, wy), world frame, m/s."""
+def _wave(t, gain):
+    """tau_w of Table 3 at t seconds, times ``gain``: the three phases from one (sin, cos) of
+    0.001 t by the angle-sum identities, sin(w + a) = sin w cos a + cos w sin a."""
+    sin_w, cos_w = _sincos(0.001 * t)
+    wave_u = sin_w * COS_03PI + cos_w * SIN_03PI  # sin(w + 0.3 pi)
+    wave_v = cos_w * COS_01PI - sin_w * SIN_01PI  # cos(w + 0.1 pi)
+    wave_r = sin_w * COS_02PI + cos_w * SIN_02PI  # sin(w + 0.2 pi)
+    return gain * wave_u, gain * wave_v, gain * wave_r
+
+
+@numba.njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
+def _rhs(psi, u, v, r, tau_u, tau_r, wave_u, wave_v, wave_r, k, cx, cy, wx, wy):
+    """(x_dot, y_dot, psi_dot, u_dot, v_dot, r_dot): eqs. 9-10 with the wave forces given
+    (:func:`_wave`, zero when off) and the wind scaled by its switch (k[19]: 0 when off), so
+    that nothing branches; the boat's current (cx, cy) and wind (wx, wy), world frame, m/s."""
     # k: m11 m22 m23 m32 m33 d11 d22 d23 d32 d33 (0-9); M^-1 a00 a11 a12 a21 a22 (10-14);
     # wind drag x y n (15-17); wave gain; wind on
     sin, cos = _sincos(psi)
@@ -76,16 +91,9 @@ def _rhs(psi, u, v, r, tau_u, tau_r, t, k, cx, cy, wx, wy):
     y_dot = sin * u + cos * v + cy
     c13 = -(k[1] * v + k[2] * r)
     c23 = k[0] * u
-    f_u = tau_u - (c13 * r + k[5] * u)
-    f_v = -(c23 * r + k[6] * v + k[7] * r)
-    f_r = tau_r - (-c13 * u - c23 * v + k[8] * v + k[9] * r)
-    w = 0.001 * t
-    wave_u, _ = _sincos(w + 0.3 * math.pi)
-    _, wave_v = _sincos(w + 0.1 * math.pi)
-    wave_r, _ = _sincos(w + 0.2 * math.pi)
-    f_u += k[18] * wave_u
-    f_v += k[18] * wave_v
-    f_r += k[18] * wave_r
+    f_u = tau_u - (c13 * r + k[5] * u) + wave_u
+    f_v = -(c23 * r + k[6] * v + k[7] * r) + wave_v
+    f_r = tau_r - (-c13 * u - c23 * v + k[8] * v + k[9] * r) + wave_r
     rel_x, rel_y = wx - x_dot, wy - y_dot  # apparent wind, world frame
     rel_speed = k[19] * math.sqrt(rel_x * rel_x + rel_y * rel_y)
     rel_bx = cos * rel_x + sin * rel_y
@@ -119,19 +127,24 @@ def _substeps(
             tau_r = control[5] * compensated + (1.0 - control[5]) * k[4] * r_dot_wanted
             tau_u = min(max(tau_u, -control[3]), control[3])
             tau_r = min(max(tau_r, -control[4]), control[4])
-            # RK4
-            a0, a1, a2, a3, a4, a5 = _rhs(psii, ui, vi, ri, tau_u, tau_r, ti, k, cx, cy, wx, wy)
+            # RK4; the wave forces at the stages' three times (the two midpoints share one)
+            w0u, w0v, w0r = _wave(ti, k[18])
+            w1u, w1v, w1r = _wave(ti + 0.5 * h, k[18])
+            w2u, w2v, w2r = _wave(ti + h, k[18])
+            a0, a1, a2, a3, a4, a5 = _rhs(
+                psii, ui, vi, ri, tau_u, tau_r, w0u, w0v, w0r, k, cx, cy, wx, wy
+            )
             b0, b1, b2, b3, b4, b5 = _rhs(
                 psii + 0.5 * h * a2, ui + 0.5 * h * a3, vi + 0.5 * h * a4, ri + 0.5 * h * a5,
-                tau_u, tau_r, ti + 0.5 * h, k, cx, cy, wx, wy,
+                tau_u, tau_r, w1u, w1v, w1r, k, cx, cy, wx, wy,
             )  # fmt: skip
             c0, c1, c2, c3, c4, c5 = _rhs(
                 psii + 0.5 * h * b2, ui + 0.5 * h * b3, vi + 0.5 * h * b4, ri + 0.5 * h * b5,
-                tau_u, tau_r, ti + 0.5 * h, k, cx, cy, wx, wy,
+                tau_u, tau_r, w1u, w1v, w1r, k, cx, cy, wx, wy,
             )  # fmt: skip
             d0, d1, d2, d3, d4, d5 = _rhs(
-                psii + h * c2, ui + h * c3, vi + h * c4, ri + h * c5, tau_u, tau_r, ti + h, k,
-                cx, cy, wx, wy,
+                psii + h * c2, ui + h * c3, vi + h * c4, ri + h * c5, tau_u, tau_r,
+                w2u, w2v, w2r, k, cx, cy, wx, wy,
             )  # fmt: skip
             dx = h / 6.0 * (a0 + 2.0 * b0 + 2.0 * c0 + d0)
             dy = h / 6.0 * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
