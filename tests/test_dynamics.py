@@ -501,9 +501,9 @@ def test_the_compiled_loop_is_the_tensor_loop_over_an_episode_of_many_boats():
 def test_the_compiled_sine_and_cosine_are_libms_to_a_few_ulps():
     import numba
 
-    from usv_rl.fossen_compiled import _sincos
+    from usv_rl.fossen_compiled import FASTMATH, _sincos
 
-    @numba.njit
+    @numba.njit(fastmath=FASTMATH, error_model="numpy")  # the kernel's own flags
     def both(x):
         s, c = np.empty_like(x), np.empty_like(x)
         for i in range(x.size):
@@ -511,20 +511,27 @@ def test_the_compiled_sine_and_cosine_are_libms_to_a_few_ulps():
         return s, c
 
     rng = np.random.default_rng(0)
-    x = np.concatenate([np.linspace(-20.0, 20.0, 100_001), rng.uniform(-1e4, 1e4, 100_000)])
-    x = np.concatenate([x, np.arange(-64, 65) * (math.pi / 4)])  # the quadrant edges
+    x = np.concatenate(
+        [
+            np.linspace(-20.0, 20.0, 100_001),
+            rng.uniform(-1e4, 1e4, 100_000),
+            rng.uniform(-1e6, 1e6, 100_000),
+            np.arange(-64, 65) * (math.pi / 4),  # the quadrant edges
+        ]
+    )
     sin, cos = both(x)
-    np.testing.assert_allclose(sin, np.sin(x), rtol=0, atol=1e-15)
-    np.testing.assert_allclose(cos, np.cos(x), rtol=0, atol=1e-15)
+    # one ulp of 1 is 2.2e-16: fdlibm's polynomials without their last-ulp corrections
+    np.testing.assert_allclose(sin, np.sin(x), rtol=0, atol=2.5e-16)
+    np.testing.assert_allclose(cos, np.cos(x), rtol=0, atol=2.5e-16)
 
 
 def test_the_compiled_wave_forces_are_table_3s():
     """The kernel's tau_w from one (sin, cos) pair by the angle sums: Table 3's three phases."""
     import numba
 
-    from usv_rl.fossen_compiled import _wave
+    from usv_rl.fossen_compiled import FASTMATH, _wave
 
-    @numba.njit
+    @numba.njit(fastmath=FASTMATH, error_model="numpy")  # the kernel's own flags
     def waves(t, gain):
         out = np.empty((t.size, 3))
         for i in range(t.size):
@@ -537,6 +544,7 @@ def test_the_compiled_wave_forces_are_table_3s():
         [np.sin(w + 0.3 * np.pi), np.cos(w + 0.1 * np.pi), np.sin(w + 0.2 * np.pi)], axis=1
     )
     np.testing.assert_allclose(waves(t, 1.7), want, rtol=0, atol=1e-14)
+    assert not waves(t, 0.0).any()  # gain 0 (waves off): exactly no force
 
 
 def test_the_parallel_compiled_path_is_the_serial_one():

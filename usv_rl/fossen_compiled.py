@@ -45,8 +45,8 @@ FASTMATH = {"nnan", "ninf", "nsz", "contract", "arcp"}
 
 @numba.njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
 def _sincos(x):
-    """(sin x, cos x) to within a few ulps for |x| < 1e6, branch-free so that the loop over
-    boats vectorises (a call to libm's sin and cos would not): x = q pi/2 + t, |t| <= pi/4,
+    """(sin x, cos x) to within one ulp of 1 for |x| < 1e6 (tested), branch-free so that the
+    loop over boats vectorises (libm's sin and cos would not): x = q pi/2 + t, |t| <= pi/4,
     fdlibm's minimax polynomials for sin t and cos t on [-pi/4, pi/4] (its __kernel_sin and
     __kernel_cos, without the last-ulp corrections), then the quadrant's signs and swap."""
     q = math.floor(x * (2.0 / math.pi) + 0.5)
@@ -85,7 +85,7 @@ def _rhs(psi, u, v, r, tau_u, tau_r, wave_u, wave_v, wave_r, k, cx, cy, wx, wy):
     (:func:`_wave`, zero when off) and the wind scaled by its switch (k[19]: 0 when off), so
     that nothing branches; the boat's current (cx, cy) and wind (wx, wy), world frame, m/s."""
     # k: m11 m22 m23 m32 m33 d11 d22 d23 d32 d33 (0-9); M^-1 a00 a11 a12 a21 a22 (10-14);
-    # wind drag x y n (15-17); wave gain; wind on
+    # wind drag x y n (15-17); the wave gain (18, read by the caller for _wave); wind on (19)
     sin, cos = _sincos(psi)
     x_dot = cos * u - sin * v + cx
     y_dot = sin * u + cos * v + cy
