@@ -1,6 +1,7 @@
 """A* sailed by the follower in the three worlds: collision-free success and path quality.
 
-    python benchmarks/bench_follower.py [--tuning-maps 40] [--out outputs/benchmarks/follower.json]
+    python benchmarks/bench_follower.py [--tuning-maps 40] [--speed-control]
+        [--out outputs/benchmarks/follower.json]
 
 Plans A* on the paper map (20 jittered starts) and on the 20 held-out random maps of the
 evaluation (``budget.eval_map_seed``), sails the plans in the kinematic, calm 3-DOF and
@@ -8,6 +9,8 @@ disturbed 3-DOF (``+experiment=dynamic_disturbed``) worlds and scores them with 
 evaluation. Rows: the follower before issue 12 (plain LOS, 5-cell look-ahead, no margin) and
 the default one (integral LOS, 8-cell look-ahead, 3-cell margin); ``--tuning-maps`` more random
 maps of seed 1 (the maps the defaults were chosen on, never the held-out seed) as a third set.
+``--speed-control`` turns on ``env.speed_control`` in every world and adds a third follower,
+the default one slowing down as the aim point swings off the bow (``slow_from_deg``).
 """
 
 from __future__ import annotations
@@ -34,20 +37,29 @@ FOLLOWERS = {
     ],
     "ILOS, look-ahead 8, margin 3 (default)": [],
 }
+SLOWING = {  # with --speed-control only: the env must take speed commands for it to matter
+    "ILOS, slowing from 30 to 90 deg off the bow": [
+        "planner.follower.slow_from_deg=30",
+        "planner.follower.slowest_at_deg=90",
+    ],
+}
 TUNING_SEED = 1
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--tuning-maps", type=int, default=40)
+    parser.add_argument("--speed-control", action="store_true", help="env.speed_control=true")
     parser.add_argument("--out", default="outputs/benchmarks/follower.json")
     args = parser.parse_args()
 
     rows = []
     print(f"{'world':16} {'follower':44} {'set':10} success  reached  path/bound  turns")
+    followers = {**FOLLOWERS, **SLOWING} if args.speed_control else FOLLOWERS
+    speed = ["env.speed_control=true"] if args.speed_control else []
     for world, world_overrides in WORLDS.items():
-        for follower, follower_overrides in FOLLOWERS.items():
-            cfg = compose([*world_overrides, *follower_overrides], "plan")
+        for follower, follower_overrides in followers.items():
+            cfg = compose([*world_overrides, *speed, *follower_overrides], "plan")
             sets = dict(evaluation_sets(cfg))
             if args.tuning_maps:
                 maps = held_out_maps(cfg.map, args.tuning_maps, TUNING_SEED)
@@ -76,7 +88,7 @@ def main() -> None:
                 )
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps({"rows": rows}, indent=2))
+    out.write_text(json.dumps({"speed_control": args.speed_control, "rows": rows}, indent=2))
     print(f"wrote {out}")
 
 

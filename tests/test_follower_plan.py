@@ -121,6 +121,8 @@ def test_follower_config_follows_env_and_validates():
         "guidance": "ilos",
         "integral_gain": 0.25,
         "hold_above_steer": 0.5,
+        "slow_from_deg": None,
+        "slowest_at_deg": 90.0,
     }
     with pytest.raises(UsvConfigError, match=r"^planner.follower.lookahead_cells: 0.0 must be"):
         FollowerConfig(lookahead_cells=0.0)
@@ -130,6 +132,37 @@ def test_follower_config_follows_env_and_validates():
         compose(["planner.follower.guidance=pid"], "plan")
     with pytest.raises(UsvConfigError, match=r"paths\[0\]"):
         LOSFollower([np.zeros((0, 2))], FollowerConfig(), 30.0)
+    with pytest.raises(UsvConfigError, match=r"^planner.follower.slow_from_deg: 90.0 must be <"):
+        FollowerConfig(slow_from_deg=90.0, slowest_at_deg=90.0)
+
+
+def test_the_follower_slows_as_the_aim_point_swings_off_the_bow():
+    """Speed 1 up to slow_from_deg off the bow, -1 from slowest_at_deg, linear between."""
+    leg = np.array([[0.0, 0.0], [10.0, 0.0]])
+    off = LOSFollower([leg], FollowerConfig(), 30.0)
+    slow = LOSFollower([leg], FollowerConfig(slow_from_deg=30.0, slowest_at_deg=90.0), 30.0)
+    error_deg = torch.tensor([0.0, 20.0, 30.0, 45.0, 60.0, -75.0, 90.0, -150.0])
+    want = torch.tensor([1.0, 1.0, 1.0, 0.5, 0.0, -0.5, -1.0, -1.0])
+    torch.testing.assert_close(slow.speed(torch.deg2rad(error_deg)), want)
+    torch.testing.assert_close(off.speed(torch.deg2rad(error_deg)), torch.ones(8))
+
+
+def test_slowing_for_a_bend_turns_the_boat_on_a_tighter_circle():
+    """East, then a right-angle bend north: with speed control the slowing follower overshoots
+    the corner less than the full-speed one (a shorter step at the same turn per step)."""
+    bend = np.array([[20.0, 40.0], [120.0, 40.0], [120.0, 190.0]])
+    m = open_map(bend[0], bend[-1])
+    cfg = compose(["env.speed_control=true"])
+    overshoot = {}
+    for name, config in {
+        "full": FollowerConfig(),
+        "slowing": FollowerConfig(slow_from_deg=30.0, slowest_at_deg=90.0),
+    }.items():
+        env = make_env(cfg, maps=[m])
+        result = run_episodes(env, LOSFollower([bend], config, max_turn_deg(cfg.env)))
+        assert bool(result["success"][0]) and int(result["collisions"][0]) == 0
+        overshoot[name] = float(result["trajectories"][0][:, 0].max()) - 120.0
+    assert overshoot["slowing"] < 0.75 * overshoot["full"], overshoot  # 1.06 against 1.83 cells
 
 
 # A steady cross current on a straight leg: the calm 3-DOF model with only the current on.

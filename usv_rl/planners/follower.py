@@ -65,9 +65,19 @@ class FollowerConfig:
     integral_gain: float = ranged(0.25, ge=0, lt=2)  # kappa, per env step (ilos only)
     # The integral is held after a steer command above this fraction of the authority (a turn).
     hold_above_steer: float = ranged(0.5, ge=0, le=1)
+    # Speed: full ahead while the aim point lies within slow_from_deg of the bow, the slowest
+    # command (speed -1) from slowest_at_deg on, linear between, so that the boat turns on a
+    # tighter circle; None: full ahead throughout (the env's speed_control must be on to matter)
+    slow_from_deg: float | None = ranged(None, ge=0, le=180)
+    slowest_at_deg: float = ranged(90.0, gt=0, le=180)
 
     def __post_init__(self) -> None:
         check_fields(self, "planner.follower")
+        if self.slow_from_deg is not None and not self.slow_from_deg < self.slowest_at_deg:
+            raise UsvConfigError(
+                f"planner.follower.slow_from_deg: {self.slow_from_deg} must be <"
+                f" slowest_at_deg={self.slowest_at_deg}"
+            )
 
 
 def max_turn_deg(env_cfg: Any) -> float:
@@ -100,7 +110,7 @@ def pad_paths(paths: Sequence[np.ndarray]) -> tuple[torch.Tensor, torch.Tensor]:
 
 
 class LOSFollower(TensorDictModuleBase):
-    """Policy writing ``action`` = (steer, speed = 1) from ``position`` and ``heading``.
+    """Policy writing ``action`` = (steer, speed) from ``position`` and ``heading``.
 
     Args:
         paths: one waypoint path [K_i, 2] (cells, start .. goal) per boat.
@@ -219,6 +229,16 @@ class LOSFollower(TensorDictModuleBase):
         self.integral += (weight * cross_track * straight)[:, None] * normal
         return target - kappa * (self.integral * normal).sum(-1, keepdim=True) * normal
 
+    def speed(self, error_rad: torch.Tensor) -> torch.Tensor:
+        """The speed command [N] in [-1, 1] for the aim point ``error_rad`` off the bow: 1 up to
+        ``slow_from_deg``, -1 from ``slowest_at_deg``, linear between (1 throughout when off)."""
+        if self.config.slow_from_deg is None:
+            return torch.ones_like(error_rad)
+        low = math.radians(self.config.slow_from_deg)
+        high = math.radians(self.config.slowest_at_deg)
+        slowing = ((error_rad.abs() - low) / (high - low)).clamp(0.0, 1.0)
+        return 1.0 - 2.0 * slowing
+
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         """Write the LOS action for every boat into ``tensordict``."""
         position = tensordict["position"].to(self.waypoints)
@@ -228,9 +248,10 @@ class LOSFollower(TensorDictModuleBase):
         self._advance(position)
         to_target = self._aim_and_integrate(position) - position
         bearing = torch.atan2(to_target[:, 1], to_target[:, 0])
-        steer = (wrap_angle(bearing - heading) / self.max_turn_rad).clamp(-1.0, 1.0)
+        error = wrap_angle(bearing - heading)
+        steer = (error / self.max_turn_rad).clamp(-1.0, 1.0)
         if self.discrete_steer is None:
-            action = torch.stack([steer, torch.ones_like(steer)], dim=-1)
+            action = torch.stack([steer, self.speed(error)], dim=-1)
             self.last_steer = steer
         else:
             action = (steer[:, None] - self.discrete_steer[None, :]).abs().argmin(dim=-1)
