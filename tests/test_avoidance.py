@@ -25,6 +25,15 @@ class Straight(TensorDictModuleBase):
         return td.set("action", torch.tensor([[0.0, 1.0]]).expand(td.batch_size[0], 2))
 
 
+class SlowStraight(TensorDictModuleBase):
+    """A follower that wants steer 0 at its slowest (speed -1), as one slowing for a bend."""
+
+    in_keys, out_keys = ["position"], ["action"]
+
+    def forward(self, td):
+        return td.set("action", torch.tensor([[0.0, -1.0]]).expand(td.batch_size[0], 2))
+
+
 def scene(ship_xy, ship_course_rad, ship_speed=5.0, ranges=60.0):
     return TensorDict(
         {
@@ -64,6 +73,23 @@ def test_a_head_on_ship_is_avoided_to_starboard():
     t = float(offset @ closing / (closing @ closing))
     miss = float(torch.linalg.vector_norm(offset - closing * min(max(t, 0), 15)))
     assert miss >= 10.0
+
+
+def test_the_followers_own_command_is_judged_at_the_speed_it_asks_for():
+    """A ship crossing from the east at 5 cells a step, 30 cells off and 6 ahead: at full speed
+    (5 cells a step) the boat would pass 17 cells ahead of it, at its slowest (1 cell a step)
+    the two meet at step 6. The follower asks for the slowest: the avoider must not keep it."""
+    ship = scene([30.0, 6.0], math.pi)  # course west
+    slow = VelocityObstacleAvoider(SlowStraight(), AvoidanceConfig(), 30.0, 5.0, 4.0, 0.2)
+    action = slow(ship)["action"][0].tolist()
+    assert action != [0.0, -1.0]
+    heading = math.pi / 2 + action[0] * math.radians(30)
+    speed = 5.0 * (0.2 + 0.8 * (action[1] + 1) / 2)
+    closing = torch.tensor([math.cos(heading), math.sin(heading)]) * speed - torch.tensor([-5.0, 0])
+    offset = torch.tensor([30.0, 6.0])
+    t = float(offset @ closing / (closing @ closing))
+    miss = float(torch.linalg.vector_norm(offset - closing * min(max(t, 0), 15)))
+    assert miss >= 10.0  # the command kept misses by more than radius + safety
 
 
 def test_a_blocked_beam_rules_a_heading_out():

@@ -498,7 +498,7 @@ def test_the_compiled_loop_is_the_tensor_loop_over_an_episode_of_many_boats():
     assert all(x.dtype == torch.float32 for x in out32)
 
 
-def test_the_compiled_sine_and_cosine_are_libms_to_a_few_ulps():
+def test_the_compiled_sine_and_cosine_are_libms_to_about_one_ulp():
     import numba
 
     from usv_rl.fossen_compiled import FASTMATH, _sincos

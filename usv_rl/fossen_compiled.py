@@ -45,7 +45,7 @@ FASTMATH = {"nnan", "ninf", "nsz", "contract", "arcp"}
 
 @numba.njit(cache=True, inline="always", fastmath=FASTMATH, error_model="numpy")
 def _sincos(x):
-    """(sin x, cos x) to within one ulp of 1 for |x| < 1e6 (tested), branch-free so that the
+    """(sin x, cos x) to within 2.5e-16 for |x| < 1e6 (tested), branch-free so that the
     loop over boats vectorises (libm's sin and cos would not): x = q pi/2 + t, |t| <= pi/4,
     fdlibm's minimax polynomials for sin t and cos t on [-pi/4, pi/4] (its __kernel_sin and
     __kernel_cos, without the last-ulp corrections), then the quadrant's signs and swap."""

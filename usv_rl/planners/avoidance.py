@@ -81,6 +81,7 @@ class VelocityObstacleAvoider(TensorDictModuleBase):
         self.max_turn_rad = math.radians(max_turn_deg)
         self.speed_cells = float(speed_cells)
         self.reach_cells = float(ship_radius_cells + config.safety_cells)
+        self.min_speed_fraction = min_speed_fraction
         commands = torch.tensor(list(config.speeds) if min_speed_fraction is not None else [1.0])
         fraction = (
             commands if min_speed_fraction is None else speed_fraction(commands, min_speed_fraction)
@@ -121,9 +122,13 @@ class VelocityObstacleAvoider(TensorDictModuleBase):
         # candidate 0 is the follower's own command: it wins (argmin takes the first) when free
         steers = torch.cat([wanted[:, None], self.steers.to(wanted).expand(n, -1)], dim=1)
         commands = torch.cat([wanted_speed[:, None], self.commands.to(wanted).expand(n, -1)], 1)
-        fractions = torch.cat(
-            [torch.ones_like(wanted)[:, None], self.fractions.to(wanted).expand(n, -1)], dim=1
+        # ... judged at the speed it asks for (a follower may slow for a bend)
+        own_fraction = (
+            torch.ones_like(wanted)
+            if self.min_speed_fraction is None
+            else speed_fraction(wanted_speed, self.min_speed_fraction)
         )
+        fractions = torch.cat([own_fraction[:, None], self.fractions.to(wanted).expand(n, -1)], 1)
         heading = tensordict["heading"].reshape(-1)
         headings = heading[:, None] + steers * self.max_turn_rad
         depth, inside = self._intrusions(tensordict, headings, fractions)

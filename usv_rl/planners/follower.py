@@ -25,6 +25,10 @@ The integral is held while the boat turns (the look-ahead point past the segment
 last steer command above ``hold_above_steer`` of the authority): a corner's cross-track error
 and its overshoot are the turn, not drift, and integrating them made the boat swing wide into
 the next obstacle.
+
+The speed command is full ahead unless ``slow_from_deg`` is set: then it falls to the slowest as
+the aim point swings off the bow, for a tighter turn where the env takes speed commands
+(``env.speed_control``).
 """
 
 from __future__ import annotations
