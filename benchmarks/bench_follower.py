@@ -10,7 +10,8 @@ evaluation. Rows: the follower before issue 12 (plain LOS, 5-cell look-ahead, no
 the default one (integral LOS, 8-cell look-ahead, 3-cell margin); ``--tuning-maps`` more random
 maps of seed 1 (the maps the defaults were chosen on, never the held-out seed) as a third set.
 ``--speed-control`` turns on ``env.speed_control`` in every world and adds a third follower,
-the default one slowing down as the aim point swings off the bow (``slow_from_deg``).
+the default one slowing down as the aim point swings off the bow (``slow_from_deg``);
+``--tuning-seed`` draws the third set from another seed (a set no setting was chosen on).
 """
 
 from __future__ import annotations
@@ -50,6 +51,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--tuning-maps", type=int, default=40)
     parser.add_argument("--speed-control", action="store_true", help="env.speed_control=true")
+    parser.add_argument(
+        "--tuning-seed", type=int, default=TUNING_SEED, help="map seed of the tuning set"
+    )
     parser.add_argument("--out", default="outputs/benchmarks/follower.json")
     args = parser.parse_args()
 
@@ -62,7 +66,7 @@ def main() -> None:
             cfg = compose([*world_overrides, *speed, *follower_overrides], "plan")
             sets = dict(evaluation_sets(cfg))
             if args.tuning_maps:
-                maps = held_out_maps(cfg.map, args.tuning_maps, TUNING_SEED)
+                maps = held_out_maps(cfg.map, args.tuning_maps, args.tuning_seed)
                 sets["tuning"] = (maps, sets[HELD_OUT][1])
             for set_name, (maps, set_cfg) in sets.items():
                 tick = time.perf_counter()
@@ -88,7 +92,8 @@ def main() -> None:
                 )
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps({"speed_control": args.speed_control, "rows": rows}, indent=2))
+    meta = {"speed_control": args.speed_control, "tuning_seed": args.tuning_seed}
+    out.write_text(json.dumps({**meta, "rows": rows}, indent=2))
     print(f"wrote {out}")
 
 
