@@ -108,7 +108,7 @@ def _check_rays_per_beam(rays_per_beam: int) -> None:
 
 def beam_offset_rad(n_rays: int, rays_per_beam: int) -> float:
     """How far a sector beam's first ray lies clockwise of the beam's centre, in radians."""
-    return (rays_per_beam - 1) / 2 * 2 * math.pi / (n_rays * rays_per_beam)
+    return (rays_per_beam - 1) * math.pi / (n_rays * rays_per_beam)  # half the k-1 gaps
 
 
 def beam_lines(
