@@ -22,6 +22,7 @@ import sys
 import time
 from pathlib import Path
 
+import numba
 import torch
 
 from usv_rl import compose, make_env
@@ -58,6 +59,14 @@ MODELS = {
     # the kinematic step with 3 target ships per boat (random encounters, redrawn at resets)
     "traffic": ["env=kinematic", "traffic=random", "traffic.random.min_ships=3"],
 }
+
+
+def numba_layer() -> str | None:
+    """The threading layer the 3-DOF kernel ran its parallel blocks on (None: it never did)."""
+    try:
+        return numba.threading_layer()
+    except ValueError:  # no parallel numba function has run in this process
+        return None
 
 
 def bench(
@@ -169,6 +178,7 @@ def main() -> None:
         "compiled_step": args.compiled_step,
         "integrator": args.integrator,
         "threads": args.threads,
+        "numba_threading_layer": numba_layer(),
         "torch": torch.__version__,
         "cpu": platform.processor(),
     }

@@ -20,10 +20,11 @@ import torch
 
 from usv_rl.dynamics import Flows, Fossen3DOFParams, fixed_flows, inverse_mass
 
-# numba's own thread pool, not a second OpenMP runtime beside torch's: two OpenMP pools on the
-# same cores made every torch operation between two 3-DOF steps ~25x slower here.
-if "NUMBA_THREADING_LAYER" not in os.environ:  # a user's choice stands
-    numba.config.THREADING_LAYER = "workqueue"
+# numba's OpenMP pool where the system has one, else its own workqueue threads (README,
+# "Speed": on 2026-12-18 the workqueue pool ran the 4096-boat kernel slower than one thread and
+# made the torch operations after it ~20x slower; OpenMP ran it 1.7x faster than one thread).
+if not {"NUMBA_THREADING_LAYER", "NUMBA_THREADING_LAYER_PRIORITY"} & set(os.environ):
+    numba.config.THREADING_LAYER_PRIORITY = ["omp", "workqueue", "tbb"]  # a user's choice stands
 TWO_PI = 2.0 * math.pi
 # the wave phases of Table 3 (0.3 pi, 0.1 pi, 0.2 pi), for the angle-sum identities in _wave
 SIN_03PI, COS_03PI = math.sin(0.3 * math.pi), math.cos(0.3 * math.pi)
