@@ -70,6 +70,9 @@ class OnPolicyConfig(common.ExecutionConfig):
     # optimisation: one Adam over actor and critic
     lr: float = ranged(1e-3, gt=0)  # the paper's learning rate (section 3.2.3)
     actor_lr: float | None = ranged(None, gt=0)  # the actor's own rate; None: lr for both
+    # the actor's rate is 0 for this many frames, so that the critic has learned values before
+    # its advantages move the policy; 0: both learn from the first batch
+    actor_start_frames: int = ranged(0, ge=0)
     anneal_lr: bool = False  # decay lr linearly to 0 over lr_annealing_frames
     lr_annealing_frames: int = ranged(1_000_000, ge=1)
     max_grad_norm: float | None = ranged(0.5, gt=0)  # L2 clip over all parameters; None: none
@@ -172,10 +175,12 @@ def make_optimizer(cfg: OnPolicyConfig, loss: A2CLoss | ClipPPOLoss) -> torch.op
 
 def learning_rates(cfg: OnPolicyConfig, frames: int) -> tuple[float, float]:
     """The actor's and the critic's rates after ``frames``: ``actor_lr`` (or ``lr``) and
-    ``lr``, with ``anneal_lr`` both decayed linearly to 0 at ``lr_annealing_frames``."""
+    ``lr``, with ``anneal_lr`` both decayed linearly to 0 at ``lr_annealing_frames``; the
+    actor's is 0 before ``actor_start_frames``."""
     factor = max(0.0, 1.0 - frames / cfg.lr_annealing_frames) if cfg.anneal_lr else 1.0
     actor_lr = cfg.lr if cfg.actor_lr is None else cfg.actor_lr
-    return actor_lr * factor, cfg.lr * factor
+    actor_factor = factor if frames >= cfg.actor_start_frames else 0.0
+    return actor_lr * actor_factor, cfg.lr * factor
 
 
 def gradient_step(
