@@ -20,9 +20,9 @@ import torch
 
 from usv_rl.dynamics import Flows, Fossen3DOFParams, fixed_flows, inverse_mass
 
-# numba's OpenMP pool where the system has one, else its own workqueue threads (README,
-# "Speed": on 2026-12-18 the workqueue pool ran the 4096-boat kernel slower than one thread and
-# made the torch operations after it ~20x slower; OpenMP ran it 1.7x faster than one thread).
+# numba's OpenMP pool where the system has one, else its own workqueue threads (README, "The
+# 3-DOF kernel's threads": on 2026-12-18 the workqueue pool ran the 4096-boat kernel no faster
+# than one thread and made the torch operations after it ~20x slower; OpenMP ran it ~1.7x faster).
 if not {"NUMBA_THREADING_LAYER", "NUMBA_THREADING_LAYER_PRIORITY"} & set(os.environ):
     numba.config.THREADING_LAYER_PRIORITY = ["omp", "workqueue", "tbb"]  # a user's choice stands
 TWO_PI = 2.0 * math.pi
