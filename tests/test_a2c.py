@@ -343,19 +343,22 @@ def test_learn_on_real_env_batch(composed, env_group):
     assert "advantage" not in batch  # the caller's batch is left as it was
 
 
-def test_actor_start_frames_holds_the_actor_and_trains_the_critic(composed):
-    """Before ``actor_start_frames`` a batch moves the critic only; from then on both."""
+def test_actor_start_frames_trains_the_critic_alone_first(composed):
+    """The batches that start within ``actor_start_frames`` move the critic only: the actor gets
+    no gradient and no Adam moments, so its first step after the hold is a fresh Adam step."""
     agent, batch, _ = agent_and_batch(composed, "kinematic", "algo.actor_start_frames=32")
-    assert a2c.learning_rates(agent.cfg, 16) == (0.0, 1e-3)
-    assert a2c.learning_rates(agent.cfg, 32) == (1e-3, 1e-3)
+    actor_params = list(agent.actor.parameters())
 
     def moved(module, frames: int) -> list[bool]:
         before = [p.detach().clone() for p in module.parameters()]
         agent.learn(batch, frames=frames)
         return [not torch.equal(b, p) for b, p in zip(before, module.parameters(), strict=True)]
 
-    assert not any(moved(agent.actor, 16)) and all(moved(agent.critic, 16))
-    assert all(moved(agent.actor, 32)) and all(moved(agent.critic, 48))
+    for frames in (16, 32):  # the batches of frames 0-15 and 16-31
+        assert not any(moved(agent.actor, frames)) and all(moved(agent.critic, frames))
+    assert all(p.grad is None and p not in agent.optimizer.state for p in actor_params)
+    assert all(moved(agent.actor, 48))  # frames 32-47
+    assert all(agent.optimizer.state[p]["step"] == 1 for p in actor_params)
 
 
 def test_reward_scale_multiplies_the_rewards_gae_sees(composed):

@@ -22,7 +22,8 @@ from usv_rl.dynamics import Flows, Fossen3DOFParams, fixed_flows, inverse_mass
 
 # numba's OpenMP pool where the system has one, else its own workqueue threads (README, "The
 # 3-DOF kernel's threads": on 2026-12-18 the workqueue pool ran the 4096-boat kernel no faster
-# than one thread and made the torch operations after it ~20x slower; OpenMP ran it ~1.7x faster).
+# than one thread and left the torch operations after it 7-12x slower than after one thread;
+# the OpenMP pool ran it 1.3-1.9x faster than one thread).
 if not {"NUMBA_THREADING_LAYER", "NUMBA_THREADING_LAYER_PRIORITY"} & set(os.environ):
     numba.config.THREADING_LAYER_PRIORITY = ["omp", "workqueue", "tbb"]  # a user's choice stands
 TWO_PI = 2.0 * math.pi
@@ -220,8 +221,10 @@ def fossen_step_to_refs_compiled(
     flow_rows = flow_rows.T.contiguous()
     model, control = model_constants(p)
     threads = min(torch.get_num_threads(), numba.config.NUMBA_NUM_THREADS)
-    substeps = _substeps if n <= BLOCK or threads == 1 else _substeps_parallel
-    numba.set_num_threads(threads)
+    substeps = _substeps
+    if n > BLOCK and threads > 1:  # only then is numba's thread pool started at all
+        substeps = _substeps_parallel
+        numba.set_num_threads(threads)
     x, y, psi, u, v, r = rows.numpy()
     substeps(
         x, y, psi, u, v, r, t.numpy(), refs[0].numpy(), refs[1].numpy(), model, control,

@@ -70,8 +70,9 @@ class OnPolicyConfig(common.ExecutionConfig):
     # optimisation: one Adam over actor and critic
     lr: float = ranged(1e-3, gt=0)  # the paper's learning rate (section 3.2.3)
     actor_lr: float | None = ranged(None, gt=0)  # the actor's own rate; None: lr for both
-    # the actor's rate is 0 for this many frames, so that the critic has learned values before
-    # its advantages move the policy; 0: both learn from the first batch
+    # the batches that start within this many frames train the critic alone (no actor gradient,
+    # no Adam moments for it), so that the first advantages to move the policy come from a
+    # critic that has learned some values; 0: both learn from the first batch
     actor_start_frames: int = ranged(0, ge=0)
     anneal_lr: bool = False  # decay lr linearly to 0 over lr_annealing_frames
     lr_annealing_frames: int = ranged(1_000_000, ge=1)
@@ -175,12 +176,10 @@ def make_optimizer(cfg: OnPolicyConfig, loss: A2CLoss | ClipPPOLoss) -> torch.op
 
 def learning_rates(cfg: OnPolicyConfig, frames: int) -> tuple[float, float]:
     """The actor's and the critic's rates after ``frames``: ``actor_lr`` (or ``lr``) and
-    ``lr``, with ``anneal_lr`` both decayed linearly to 0 at ``lr_annealing_frames``; the
-    actor's is 0 before ``actor_start_frames``."""
+    ``lr``, with ``anneal_lr`` both decayed linearly to 0 at ``lr_annealing_frames``."""
     factor = max(0.0, 1.0 - frames / cfg.lr_annealing_frames) if cfg.anneal_lr else 1.0
     actor_lr = cfg.lr if cfg.actor_lr is None else cfg.actor_lr
-    actor_factor = factor if frames >= cfg.actor_start_frames else 0.0
-    return actor_lr * actor_factor, cfg.lr * factor
+    return actor_lr * factor, cfg.lr * factor
 
 
 def gradient_step(
@@ -188,13 +187,16 @@ def gradient_step(
     loss: A2CLoss | ClipPPOLoss,
     optimizer: torch.optim.Optimizer,
     cfg: OnPolicyConfig,
+    train_actor: bool = True,
 ) -> dict[str, float]:
     """One gradient step on a batch that already holds its advantages (A2C: the whole batch;
-    PPO: a minibatch)."""
+    PPO: a minibatch); the critic's alone unless ``train_actor``."""
     loss_td = loss(batch)
-    total = loss_td["loss_objective"] + loss_td["loss_critic"]
-    if "loss_entropy" in loss_td:
-        total = total + loss_td["loss_entropy"]
+    total = loss_td["loss_critic"]
+    if train_actor:
+        total = total + loss_td["loss_objective"]
+        if "loss_entropy" in loss_td:
+            total = total + loss_td["loss_entropy"]
     optimizer.zero_grad(set_to_none=True)
     total.backward()
     params = [p for group in optimizer.param_groups for p in group["params"]]
@@ -246,7 +248,9 @@ class OnPolicyAgent(common.CollectingAgent):
         rates = learning_rates(self.cfg, frames)
         for group, lr in zip(self.optimizer.param_groups, rates, strict=True):
             group["lr"] = lr
-        stats = {"lr": rates[1], "actor_lr": rates[0]}
+        # a batch that starts within actor_start_frames trains the critic alone
+        train_actor = frames - batch.numel() >= self.cfg.actor_start_frames
+        stats = {"lr": rates[1], "actor_lr": rates[0] if train_actor else 0.0}
         if frames - batch.numel() < self.random_frames:  # collected by the random policy
             return stats
         # the transition, and the behaviour policy's log-probability (PPO's ratio reads it)
@@ -257,10 +261,11 @@ class OnPolicyAgent(common.CollectingAgent):
         stats["advantage_abs"] = float(data["advantage"].abs().mean())
         stats["value"] = float(data["state_value"].mean())
         stats["value_target"] = float(data["value_target"].mean())
-        return {**stats, **common.mean_stats(self.gradient_steps(data))}
+        return {**stats, **common.mean_stats(self.gradient_steps(data, train_actor))}
 
-    def gradient_steps(self, data: TensorDictBase) -> list[dict[str, float]]:
-        """The gradient steps on a batch with its advantages; each learner defines its own."""
+    def gradient_steps(self, data: TensorDictBase, train_actor: bool) -> list[dict[str, float]]:
+        """The gradient steps on a batch with its advantages (the critic's alone unless
+        ``train_actor``); each learner defines its own."""
         raise NotImplementedError(type(self).__name__)
 
     def state_dict(self) -> dict[str, Any]:
@@ -290,9 +295,9 @@ class A2CAgent(OnPolicyAgent):
     def __init__(self, cfg: A2CConfig, env: EnvBase) -> None:
         super().__init__(cfg, env, make_loss)
 
-    def gradient_steps(self, data: TensorDictBase) -> list[dict[str, float]]:
+    def gradient_steps(self, data: TensorDictBase, train_actor: bool) -> list[dict[str, float]]:
         """``updates_per_batch`` steps on all of the batch."""
         return [
-            self.step(data, self.loss, self.optimizer, self.cfg)
+            self.step(data, self.loss, self.optimizer, self.cfg, train_actor)
             for _ in range(self.cfg.updates_per_batch)
         ]

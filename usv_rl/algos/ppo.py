@@ -84,9 +84,9 @@ class PPOAgent(a2c.OnPolicyAgent):
     def __init__(self, cfg: PPOConfig, env: EnvBase) -> None:
         super().__init__(cfg, env, make_loss)
 
-    def gradient_steps(self, data: TensorDictBase) -> list[dict[str, float]]:
+    def gradient_steps(self, data: TensorDictBase, train_actor: bool) -> list[dict[str, float]]:
         """One step per minibatch of every epoch."""
         return [
-            self.step(batch, self.loss, self.optimizer, self.cfg)
+            self.step(batch, self.loss, self.optimizer, self.cfg, train_actor)
             for batch in minibatches(data, self.cfg)
         ]
