@@ -83,14 +83,16 @@ class VelocityObstacleAvoider(TensorDictModuleBase):
         self.reach_cells = float(ship_radius_cells + config.safety_cells)
         self.min_speed_fraction = min_speed_fraction
         commands = torch.tensor(list(config.speeds) if min_speed_fraction is not None else [1.0])
-        fraction = (
-            commands if min_speed_fraction is None else speed_fraction(commands, min_speed_fraction)
-        )
         steers = torch.linspace(-1.0, 1.0, config.candidates)
         # every (steer, speed) pair, row-major: [H * V]
         self.register_buffer("steers", steers.repeat_interleave(len(commands)))
         self.register_buffer("commands", commands.repeat(len(steers)))
-        self.register_buffer("fractions", fraction.repeat(len(steers)))
+
+    def _fractions(self, commands: torch.Tensor) -> torch.Tensor:
+        """The fractions of full speed that speed commands give (all full without speed control)."""
+        if self.min_speed_fraction is None:
+            return torch.ones_like(commands)
+        return speed_fraction(commands, self.min_speed_fraction)
 
     def _intrusions(
         self, tensordict: TensorDictBase, headings: torch.Tensor, fractions: torch.Tensor
@@ -122,13 +124,7 @@ class VelocityObstacleAvoider(TensorDictModuleBase):
         # candidate 0 is the follower's own command: it wins (argmin takes the first) when free
         steers = torch.cat([wanted[:, None], self.steers.to(wanted).expand(n, -1)], dim=1)
         commands = torch.cat([wanted_speed[:, None], self.commands.to(wanted).expand(n, -1)], 1)
-        # ... judged at the speed it asks for (a follower may slow for a bend)
-        own_fraction = (
-            torch.ones_like(wanted)
-            if self.min_speed_fraction is None
-            else speed_fraction(wanted_speed, self.min_speed_fraction)
-        )
-        fractions = torch.cat([own_fraction[:, None], self.fractions.to(wanted).expand(n, -1)], 1)
+        fractions = self._fractions(commands)  # candidate 0 too: a follower may slow for a bend
         heading = tensordict["heading"].reshape(-1)
         headings = heading[:, None] + steers * self.max_turn_rad
         depth, inside = self._intrusions(tensordict, headings, fractions)
