@@ -235,6 +235,19 @@ def check_exploring_starts(cfg: DictConfig, default: DictConfig) -> None:
     assert difference == {"env.start_anywhere_fraction"}
 
 
+def check_shortest_route_reward(cfg: DictConfig, default: DictConfig) -> None:
+    assert (default.reward.distance_measure, cfg.reward.distance_measure) == (
+        "straight_line",
+        "shortest_route",
+    )
+    difference = {
+        key
+        for key, value in leaves(as_plain(cfg)).items()
+        if leaves(as_plain(default))[key] != value
+    }
+    assert difference == {"reward.distance_measure"}
+
+
 CLAIMS: dict[str, Callable[[DictConfig, DictConfig], None]] = {
     "turn_aware": check_turn_aware,
     "few_turns": check_few_turns,
@@ -243,6 +256,7 @@ CLAIMS: dict[str, Callable[[DictConfig, DictConfig], None]] = {
     "exploring_starts": check_exploring_starts,
     "no_macro_reward": check_no_macro_reward,
     "paper_reward": check_paper_reward,
+    "shortest_route_reward": check_shortest_route_reward,
 }
 
 

@@ -55,7 +55,8 @@ from usv_rl.geometry import (
 )
 from usv_rl.map_config import Resample, map_pool
 from usv_rl.maps import Map, stack_obstacles
-from usv_rl.rewards import REWARD_TERMS, RewardConfig
+from usv_rl.rewards import REWARD_TERMS, DistanceMeasure, RewardConfig
+from usv_rl.routes import route_tables
 from usv_rl.staggered_start import StaggeredStart
 from usv_rl.step import make_step_functions
 from usv_rl.traffic import (
@@ -203,6 +204,10 @@ class USVEnv(EnvBase):
         self._pool_goal = torch.tensor([m.goal for m in self.maps], **f32)
         self._pool_heading = torch.tensor([m.start_heading_rad() for m in self.maps], **f32)
         self._discrete_steer = torch.tensor(DISCRETE5_STEER, **f32)
+        self._pool_route: tuple[torch.Tensor, torch.Tensor] | None = None  # nodes, costs
+        if reward_cfg.distance_measure == DistanceMeasure.shortest_route:
+            nodes, cost = route_tables(self.maps)
+            self._pool_route = (nodes.to(self.device), cost.to(self.device))
 
         n = batch_size
         self.map_index = torch.arange(n, device=self.device) % len(self.maps)
@@ -659,8 +664,11 @@ class USVEnv(EnvBase):
         )  # fmt: skip
         if ship0 is not None:
             rest = (*rest, ship0, ship1, self._ships.mask)
+        route = None
+        if self._pool_route is not None:
+            route = tuple(table[self.map_index] for table in self._pool_route)
         if cfg.dynamics == Dynamics.kinematic:
-            new = self._kinematic_outcome(x0, y0, self._heading, steer, speed, *rest)
+            new = self._kinematic_outcome(x0, y0, self._heading, steer, speed, *rest, route=route)
         else:
             eta = torch.cat([self._position * self.cell_size_m, self._heading[:, None]], dim=-1)
             new_eta, nu, self._time_s, travelled_m = fossen_step(
@@ -670,7 +678,9 @@ class USVEnv(EnvBase):
             x1, y1 = (new_eta[:, :2] / self.cell_size_m).T.contiguous()
             new_heading = wrap_angle(new_eta[:, 2])
             heading_change = wrap_angle(new_heading - self._heading)
-            new = self._outcome(x0, y0, x1, y1, new_heading, heading_change, travelled_m, *rest)
+            new = self._outcome(
+                x0, y0, x1, y1, new_heading, heading_change, travelled_m, *rest, route=route
+            )
             if cfg.collision == Collision.block:
                 nu = torch.where(new["collided"][:, None], torch.zeros_like(nu), nu)
             self._nu = nu

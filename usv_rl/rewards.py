@@ -7,7 +7,10 @@ Each term is returned on its own so that logs can show what drove learning:
   default -5 costs more than a turn start, so cutting a corner never pays over one more turn).
 - ``distance``: ``sign`` mode (paper): ``+distance`` if the distance to the goal shrank,
   ``-distance`` if it grew; ``potential`` mode: ``distance * (d_before - d_after) / step_cells``,
-  a potential-based shaping whose sum over an episode telescopes, so it cannot be farmed.
+  a potential-based shaping whose sum over an episode telescopes, so it cannot be farmed. The
+  distance is ``distance_measure``: the straight line to the goal (default), or the shortest
+  route round the obstacles (``shortest_route``, :mod:`usv_rl.routes`), whose steepest descent
+  from every point is the way the shortest path goes.
 - ``yaw``: ``yaw * (cos(alpha) - yaw_offset)``, alpha the yaw angle to the goal after the step.
 - ``steering``: ``steering * (cos(dpsi) - steering_offset)``, dpsi the heading change this step.
 - ``step``: a constant ``step`` every step (a cost when negative).
@@ -44,6 +47,13 @@ REWARD_TERMS: tuple[str, ...] = (
 )
 
 
+class DistanceMeasure(StrEnum):
+    """What the distance term measures the distance to the goal by."""
+
+    straight_line = "straight_line"  # the paper: |goal - position|
+    shortest_route = "shortest_route"  # the shortest obstacle-free route (usv_rl.routes)
+
+
 class DistanceMode(StrEnum):
     """How the distance term rewards progress."""
 
@@ -60,6 +70,7 @@ class RewardConfig:
     collision: float = ranged(-5.0)  # paper: -2; above a turn start, so no corner pays
     distance: float = ranged(1.0)
     distance_mode: DistanceMode = DistanceMode.potential
+    distance_measure: DistanceMeasure = DistanceMeasure.straight_line
     yaw: float = ranged(0.5)
     yaw_offset: float = ranged(1.0)
     steering: float = ranged(2.0)

@@ -19,6 +19,7 @@ from usv_rl.geometry import (
     segment_point_distance,
 )
 from usv_rl.rewards import RewardConfig, reward_terms
+from usv_rl.routes import route_distance
 from usv_rl.traffic import step_distances
 
 
@@ -47,7 +48,9 @@ def make_step_functions(
     target ships (their positions before and after the step ``ship0``, ``ship1`` [N, S, 2] and
     ``ship_mask`` [N, S]), both also find each ship's least distance during the step
     (``separation`` [N, S], inf for padding) and whether the boat hit one (``ship_hit``).
-    ``sense``
+    With ``route`` (each boat's map's route nodes and costs [N, V, 2], [N, V],
+    :func:`usv_rl.routes.route_tables`), the distance term measures the shortest route to the goal
+    instead of the straight line (the straight line where a route is inf). ``sense``
     casts the rays (``rays_per_beam`` per beam, each beam the least of its rays) from the final
     positions (the eager blocked kernel, or compiled with a fallback to it). Positions come as
     separate x and y rows [N] (contiguous), rectangles as
@@ -63,7 +66,7 @@ def make_step_functions(
 
     def outcome(x0, y0, x1, y1, new_heading, heading_change, travelled_m, goal, sides, padding,
                 last_turn_direction, path_length_m, turns, collisions, reached_goal,
-                ship0=None, ship1=None, ship_mask=None):  # fmt: skip
+                ship0=None, ship1=None, ship_mask=None, route=None):  # fmt: skip
         outside = (x1 < 0) | (y1 < 0) | (x1 > width) | (y1 > height)
         collided = outside | segment_hits_sides(x0, y0, x1, y1, sides, padding)
         if block_on_collision:  # the move is undone; the heading change stays
@@ -85,12 +88,19 @@ def make_step_functions(
         new_turn = turning & (direction != last_turn_direction)
         to_goal = goal - new_position
         yaw_to_goal = wrap_angle(torch.atan2(to_goal[:, 1], to_goal[:, 0]) - new_heading)
+        distance_before, distance_after = (goal - position).norm(dim=-1), to_goal.norm(dim=-1)
+        if route is not None:
+            before = route_distance(position, *route, sides, padding)
+            after = route_distance(new_position, *route, sides, padding)
+            usable = before.isfinite() & after.isfinite()
+            distance_before = torch.where(usable, before, distance_before)
+            distance_after = torch.where(usable, after, distance_after)
         terms = reward_terms(
             reward_cfg,
             reached=reached,
             collided=collided,
-            distance_before=(goal - position).norm(dim=-1),
-            distance_after=to_goal.norm(dim=-1),
+            distance_before=distance_before,
+            distance_after=distance_after,
             yaw_to_goal=yaw_to_goal,
             heading_change=heading_change,
             turning=turning,
@@ -116,14 +126,14 @@ def make_step_functions(
             "lines": beam_lines(new_heading, n_rays, rays_per_beam),
         }
 
-    def kinematic_outcome(x0, y0, heading, steer, speed, *rest):
+    def kinematic_outcome(x0, y0, heading, steer, speed, *rest, route=None):
         position = torch.stack((x0, y0), -1)
         new_position, new_heading, heading_change = kinematic_step(
             position, heading, steer, speed, kinematic_params
         )
         travelled_m = (new_position - position).norm(dim=-1) * cell_size_m
         x1, y1 = new_position[:, 0], new_position[:, 1]
-        return outcome(x0, y0, x1, y1, new_heading, heading_change, travelled_m, *rest)
+        return outcome(x0, y0, x1, y1, new_heading, heading_change, travelled_m, *rest, route=route)
 
     def sense(x, y, lines, sides, compiled: bool = False):
         args = (x, y, lines, sides, width, height, n_rays, rays_per_beam, max_range)

@@ -1,0 +1,96 @@
+"""Shortest routes to the goal (usv_rl.routes) against hand values and the exact planner, and the
+reward's ``distance_measure=shortest_route`` against those routes."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from usv_rl import compose
+from usv_rl.env import EnvConfig, USVEnv
+from usv_rl.geometry import rects_by_side
+from usv_rl.map_config import RandomMapParams, map_pool, random_map
+from usv_rl.maps import Map, stack_obstacles
+from usv_rl.planners.visibility import shortest_path_length_m
+from usv_rl.rewards import RewardConfig
+from usv_rl.routes import CORNER_OFFSET_CELLS, route_distance, route_tables
+
+ROUTE_REWARD = RewardConfig(distance_measure="shortest_route")
+
+
+def a_map(start, goal, obstacles=(), heading_deg=0.0) -> Map:
+    return Map((320, 320), 5.0, start, goal, tuple(obstacles), heading_deg, "test")
+
+
+def routes(m: Map, points: list[tuple[float, float]]) -> list[float]:
+    """route_distance of each point on map m."""
+    nodes, cost = route_tables([m])
+    rects, mask = stack_obstacles([m])
+    n = len(points)
+    sides, padding = rects_by_side(rects.expand(n, -1, -1), mask.expand(n, -1))
+    p = torch.tensor(points, dtype=torch.float32)
+    return route_distance(p, nodes.expand(n, -1, -1), cost.expand(n, -1), sides, padding).tolist()
+
+
+def test_open_water_route_is_the_straight_line():
+    m = a_map((10.0, 10.0), (250.0, 50.0), [(100, 200, 120, 220)])  # the box is off the line
+    got = routes(m, [(10.0, 10.0), (200.0, 40.0), (250.0, 50.0)])
+    assert got == pytest.approx([math.hypot(240, 40), math.hypot(50, 10), 0.0], abs=1e-3)
+
+
+def test_route_round_one_box_by_hand():
+    """From (30, 50) to (70, 50) past the box [40, 40, 60, 60]: to a corner, along a side, on."""
+    m = a_map((30.0, 50.0), (70.0, 50.0), [(40, 40, 60, 60)])
+    (got,) = routes(m, [(30.0, 50.0)])
+    assert got == pytest.approx(2 * math.hypot(10, 10) + 20, abs=4 * CORNER_OFFSET_CELLS)
+
+
+def test_walled_off_point_and_point_inside_are_inf():
+    wall = [(100, 0, 110, 320)]  # from border to border
+    m = a_map((50.0, 50.0), (200.0, 50.0), wall)
+    behind, inside = routes(m, [(50.0, 50.0), (105.0, 50.0)])
+    assert math.isinf(behind) and math.isinf(inside)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_route_from_the_start_matches_the_exact_planner(seed):
+    """The start's route on random maps against the visibility-graph planner at clearance 0."""
+    params = RandomMapParams()
+    m = random_map(np.random.default_rng(seed), params, size=(320, 320), cell_size_m=5.0,
+                   clearance_cells=1.0)  # fmt: skip
+    (got,) = routes(m, [m.start])
+    exact = shortest_path_length_m(m, clearance=0.0) / m.cell_size_m
+    assert got == pytest.approx(exact, rel=1e-5, abs=0.02)
+
+
+def test_shortest_route_distance_term_by_the_planner():
+    """One step of the env: the distance term is the change of the planner's exact route length
+    over the step (cells), on the paper map, where the straight line runs through obstacles."""
+    cfg = compose()
+    (paper,) = map_pool(cfg.map, 1, cfg.map.seed)
+    env = USVEnv([paper], EnvConfig(), ROUTE_REWARD)
+    td = env.reset()
+    td["action"] = torch.tensor([[0.0, 1.0]])
+    out = env.step(td)["next"]
+    x, y = out["position"][0].tolist()
+    before = shortest_path_length_m(paper, 0.0) / 5.0
+    after = shortest_path_length_m(dataclasses.replace(paper, start=(x, y)), 0.0) / 5.0
+    step_cells = EnvConfig().kinematic.step_cells
+    straight = (math.dist(paper.start, paper.goal) - math.dist((x, y), paper.goal)) / step_cells
+    got = out["reward_terms", "distance"].item()
+    assert got == pytest.approx((before - after) / step_cells, abs=1e-3)
+    assert abs(got - straight) > 0.05  # the two measures differ here
+
+
+def test_shortest_route_falls_back_to_the_straight_line_when_walled_off():
+    """A start with no route to the goal: the term is the straight line's, not inf or NaN."""
+    m = a_map((50.0, 50.0), (200.0, 50.0), [(100, 0, 110, 320)])
+    env = USVEnv([m], EnvConfig(), ROUTE_REWARD)
+    td = env.reset()
+    td["action"] = torch.tensor([[0.0, 1.0]])
+    out = env.step(td)["next"]
+    assert out["reward_terms", "distance"].item() == pytest.approx(1.0, abs=1e-4)

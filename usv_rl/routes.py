@@ -1,0 +1,109 @@
+"""The length of the shortest obstacle-free route from any point to the goal, exactly.
+
+Among axis-aligned rectangles the shortest route from a point to the goal is straight to the
+goal if the goal is in sight, else straight to a rectangle corner in sight and on along the
+shortest corner-to-corner route (the visibility graph). So per map the corners' route lengths to
+the goal are found once (Dijkstra over the corners that see each other), and a point's route is
+
+    d(p) = min over the goal and the corners v in sight of p:  |p - v| + cost(v)
+
+with cost(goal) = 0. Corners are moved ``CORNER_OFFSET_CELLS`` outward along the diagonal so that
+a route along a side does not touch the closed rectangle. Corners outside the map or in another
+rectangle, and corners that cannot reach the goal, cost inf. Used by the reward's
+``distance_measure=shortest_route`` (:mod:`usv_rl.rewards`); lengths are in cells.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import scipy.sparse
+import scipy.sparse.csgraph
+import torch
+
+from usv_rl.geometry import points_in_rects, segment_hits_rects, segment_hits_sides
+from usv_rl.maps import Map, stack_obstacles
+
+CORNER_OFFSET_CELLS = 1e-3  # how far each corner is moved out of its rectangle
+_CORNER_SIGNS = ((-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0))  # (x, y) away from the box
+
+
+def _corners(rects: torch.Tensor) -> torch.Tensor:
+    """The four corners of each rectangle [K, 4] as [4 K, 2], moved outward."""
+    x0, y0, x1, y1 = rects.unbind(-1)
+    xs = (x0, x1, x1, x0)
+    ys = (y0, y0, y1, y1)
+    corners = [
+        torch.stack((x + sx * CORNER_OFFSET_CELLS, y + sy * CORNER_OFFSET_CELLS), -1)
+        for x, y, (sx, sy) in zip(xs, ys, _CORNER_SIGNS, strict=True)
+    ]
+    return torch.stack(corners, 1).reshape(-1, 2)
+
+
+def _map_table(m: Map, k: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """One map's nodes [1 + 4 k, 2] (the goal first, then the corners, padded) and their route
+    lengths to the goal [1 + 4 k] (inf where unusable), float64."""
+    nodes = torch.zeros(1 + 4 * k, 2, dtype=torch.float64)
+    cost = torch.full((1 + 4 * k,), torch.inf, dtype=torch.float64)
+    nodes[0] = torch.tensor(m.goal, dtype=torch.float64)
+    rects = torch.tensor(m.obstacles, dtype=torch.float64).reshape(-1, 4)
+    n = 1 + 4 * len(rects)
+    if len(rects):
+        nodes[1:n] = _corners(rects)
+    points = nodes[:n]
+    width, height = m.size
+    usable = (points[:, 0] >= 0) & (points[:, 0] <= width)
+    usable &= (points[:, 1] >= 0) & (points[:, 1] <= height)
+    if len(rects):
+        mask = torch.ones(1, len(rects), dtype=torch.bool)
+        usable &= ~points_in_rects(points[:, None], rects[None], mask[None])[:, 0]
+    usable[0] = True  # the goal is validated to be free
+    idx = torch.nonzero(usable).flatten()
+    i, j = torch.triu_indices(len(idx), len(idx), offset=1)
+    a, b = points[idx[i]], points[idx[j]]
+    if len(rects):
+        mask = torch.ones(len(a), len(rects), dtype=torch.bool)
+        clear = ~segment_hits_rects(a, b, rects[None].expand(len(a), -1, -1), mask)
+    else:
+        clear = torch.ones(len(a), dtype=torch.bool)
+    length = (a - b).norm(dim=-1)
+    rows, cols = idx[i][clear].numpy(), idx[j][clear].numpy()
+    graph = scipy.sparse.coo_matrix((length[clear].numpy(), (rows, cols)), shape=(n, n))
+    found = scipy.sparse.csgraph.dijkstra(graph.tocsr(), directed=False, indices=0)
+    cost[:n] = torch.from_numpy(found)
+    cost[:n][~usable] = torch.inf
+    return nodes, cost
+
+
+def route_tables(maps: Sequence[Map]) -> tuple[torch.Tensor, torch.Tensor]:
+    """Every map's route nodes [P, V, 2] and their route lengths to the goal [P, V] (cells,
+    float32; V = 1 + 4 x the most obstacles of a map; unusable and padding nodes cost inf)."""
+    rects, _ = stack_obstacles(maps)
+    tables = [_map_table(m, rects.shape[1]) for m in maps]
+    nodes = torch.stack([t[0] for t in tables]).to(torch.float32)
+    cost = torch.stack([t[1] for t in tables]).to(torch.float32)
+    return nodes, cost
+
+
+def route_distance(
+    points: torch.Tensor,
+    nodes: torch.Tensor,
+    cost: torch.Tensor,
+    sides: torch.Tensor,
+    padding: torch.Tensor,
+) -> torch.Tensor:
+    """Each point's shortest route to its goal [N] (cells): points [N, 2], each point's map's
+    ``nodes`` [N, V, 2] and ``cost`` [N, V] (:func:`route_tables`), its rectangles side-major
+    ``sides`` [4, K, N] and ``padding`` [K, N] (:func:`usv_rl.geometry.rects_by_side`). inf for
+    a point that sees no usable node (inside a rectangle, or walled off from the goal)."""
+    n, v = cost.shape
+    x0 = points[:, 0, None].expand(n, v).reshape(-1)
+    y0 = points[:, 1, None].expand(n, v).reshape(-1)
+    x1, y1 = nodes[..., 0].reshape(-1), nodes[..., 1].reshape(-1)
+    sides_each = sides[..., None].expand(*sides.shape, v).reshape(*sides.shape[:2], n * v)
+    padding_each = padding[..., None].expand(*padding.shape, v).reshape(padding.shape[0], n * v)
+    blocked = segment_hits_sides(x0, y0, x1, y1, sides_each, padding_each).reshape(n, v)
+    length = (nodes - points[:, None]).norm(dim=-1)
+    blocked &= length > 0  # a point on a node sees it
+    total = torch.where(blocked, torch.inf, length + cost)
+    return total.amin(dim=-1)
