@@ -94,3 +94,39 @@ def test_shortest_route_falls_back_to_the_straight_line_when_walled_off():
     td["action"] = torch.tensor([[0.0, 1.0]])
     out = env.step(td)["next"]
     assert out["reward_terms", "distance"].item() == pytest.approx(1.0, abs=1e-4)
+
+
+def test_boats_on_maps_with_different_obstacle_counts_get_their_own_maps_routes():
+    """A batch of boats on maps of 0, 1 and 3 obstacles (padded tables): each boat's route is
+    what its map alone gives, and the hand value where there is one."""
+    goal = (70.0, 50.0)
+    maps = [
+        a_map((30.0, 50.0), goal),
+        a_map((30.0, 50.0), goal, [(40, 40, 60, 60)]),
+        a_map((30.0, 50.0), goal, [(40, 40, 60, 60), (200, 200, 210, 210), (5, 300, 9, 310)]),
+    ]
+    nodes, cost = route_tables(maps)
+    rects, mask = stack_obstacles(maps)
+    sides, padding = rects_by_side(rects, mask)
+    points = torch.tensor([[30.0, 50.0]] * 3)
+    got = route_distance(points, nodes, cost, sides, padding).tolist()
+    alone = [routes(m, [(30.0, 50.0)])[0] for m in maps]
+    assert got == pytest.approx(alone, abs=1e-4)
+    assert got[0] == pytest.approx(40.0, abs=1e-4)
+    assert got[1] == got[2] == pytest.approx(2 * math.hypot(10, 10) + 20, abs=4e-3)
+
+
+def test_a_step_into_an_obstacle_under_terminate_pays_no_progress():
+    """Under env.collision=terminate a boat may end inside an obstacle, where no route exists:
+    the colliding step's distance term is 0, not the straight line's progress."""
+    m = a_map((30.0, 50.0), (70.0, 50.0), [(33, 40, 60, 60)])  # 3 cells ahead, 5-cell step
+    env = USVEnv([m], EnvConfig(collision="terminate"), ROUTE_REWARD)
+    td = env.reset()
+    td["action"] = torch.tensor([[0.0, 1.0]])
+    out = env.step(td)["next"]
+    assert out["collisions"].item() == 1 and out["terminated"].item()
+    assert out["reward_terms", "distance"].item() == 0.0
+    straight = USVEnv([m], EnvConfig(collision="terminate"), RewardConfig())
+    td = straight.reset()
+    td["action"] = torch.tensor([[0.0, 1.0]])
+    assert straight.step(td)["next", "reward_terms", "distance"].item() == pytest.approx(1.0)

@@ -1,4 +1,4 @@
-"""The length of the shortest obstacle-free route from any point to the goal, exactly.
+"""The length of the shortest obstacle-free route from any point to the goal.
 
 Among axis-aligned rectangles the shortest route from a point to the goal is straight to the
 goal if the goal is in sight, else straight to a rectangle corner in sight and on along the
@@ -7,10 +7,13 @@ the goal are found once (Dijkstra over the corners that see each other), and a p
 
     d(p) = min over the goal and the corners v in sight of p:  |p - v| + cost(v)
 
-with cost(goal) = 0. Corners are moved ``CORNER_OFFSET_CELLS`` outward along the diagonal so that
-a route along a side does not touch the closed rectangle. Corners outside the map or in another
-rectangle, and corners that cannot reach the goal, cost inf. Used by the reward's
-``distance_measure=shortest_route`` (:mod:`usv_rl.rewards`); lengths are in cells.
+with cost(goal) = 0. Rectangles are closed, as in the env's collision test: a route may not touch
+one, so rectangles that touch wall off what lies between them (the planners of
+:mod:`usv_rl.planners.visibility` let a path touch an edge, so the two agree only where no
+rectangles touch). Corners are moved ``CORNER_OFFSET_CELLS`` outward on both axes so that a
+route along a side clears it; lengths are exact to about that per corner on the route. Corners
+outside the map or in another rectangle, and corners that cannot reach the goal, cost inf. Used by
+the reward's ``distance_measure=shortest_route`` (:mod:`usv_rl.rewards`); lengths are in cells.
 """
 
 from __future__ import annotations
@@ -57,7 +60,7 @@ def _map_table(m: Map, k: int) -> tuple[torch.Tensor, torch.Tensor]:
     if len(rects):
         mask = torch.ones(1, len(rects), dtype=torch.bool)
         usable &= ~points_in_rects(points[:, None], rects[None], mask[None])[:, 0]
-    usable[0] = True  # the goal is validated to be free
+    usable[0] = True  # a goal inside a rectangle sees nothing: every route is inf
     idx = torch.nonzero(usable).flatten()
     i, j = torch.triu_indices(len(idx), len(idx), offset=1)
     a, b = points[idx[i]], points[idx[j]]
@@ -77,7 +80,8 @@ def _map_table(m: Map, k: int) -> tuple[torch.Tensor, torch.Tensor]:
 
 def route_tables(maps: Sequence[Map]) -> tuple[torch.Tensor, torch.Tensor]:
     """Every map's route nodes [P, V, 2] and their route lengths to the goal [P, V] (cells,
-    float32; V = 1 + 4 x the most obstacles of a map; unusable and padding nodes cost inf)."""
+    float32; V = 1 + 4 x the most obstacles of a map, at least 1; unusable and padding nodes cost
+    inf)."""
     rects, _ = stack_obstacles(maps)
     tables = [_map_table(m, rects.shape[1]) for m in maps]
     nodes = torch.stack([t[0] for t in tables]).to(torch.float32)
@@ -104,6 +108,5 @@ def route_distance(
     padding_each = padding[..., None].expand(*padding.shape, v).reshape(padding.shape[0], n * v)
     blocked = segment_hits_sides(x0, y0, x1, y1, sides_each, padding_each).reshape(n, v)
     length = (nodes - points[:, None]).norm(dim=-1)
-    blocked &= length > 0  # a point on a node sees it
     total = torch.where(blocked, torch.inf, length + cost)
     return total.amin(dim=-1)

@@ -50,7 +50,9 @@ def make_step_functions(
     (``separation`` [N, S], inf for padding) and whether the boat hit one (``ship_hit``).
     With ``route`` (each boat's map's route nodes and costs [N, V, 2], [N, V],
     :func:`usv_rl.routes.route_tables`), the distance term measures the shortest route to the goal
-    instead of the straight line (the straight line where a route is inf). ``sense``
+    instead of the straight line: the straight line where the step's start has no route (walled
+    off), no progress on a colliding step (under terminate the boat may end inside or beyond an
+    obstacle). ``sense``
     casts the rays (``rays_per_beam`` per beam, each beam the least of its rays) from the final
     positions (the eager blocked kernel, or compiled with a fallback to it). Positions come as
     separate x and y rows [N] (contiguous), rectangles as
@@ -89,10 +91,12 @@ def make_step_functions(
         to_goal = goal - new_position
         yaw_to_goal = wrap_angle(torch.atan2(to_goal[:, 1], to_goal[:, 0]) - new_heading)
         distance_before, distance_after = (goal - position).norm(dim=-1), to_goal.norm(dim=-1)
-        if route is not None:
+        if route is not None:  # where the start has no route: the straight line
             before = route_distance(position, *route, sides, padding)
             after = route_distance(new_position, *route, sides, padding)
-            usable = before.isfinite() & after.isfinite()
+            # a colliding step (ended in or past an obstacle under terminate) pays no progress
+            after = torch.where(collided | after.isinf(), before, after)
+            usable = before.isfinite()
             distance_before = torch.where(usable, before, distance_before)
             distance_after = torch.where(usable, after, distance_after)
         terms = reward_terms(
