@@ -28,19 +28,16 @@ from usv_rl.geometry import points_in_rects, segment_hits_rects, segment_hits_si
 from usv_rl.maps import Map, stack_obstacles
 
 CORNER_OFFSET_CELLS = 1e-3  # how far each corner is moved out of its rectangle
-_CORNER_SIGNS = ((-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0))  # (x, y) away from the box
+# each corner's (x, y) as indices into a rectangle (x_min, y_min, x_max, y_max), and away from it
+_CORNER_INDEX = [[0, 1], [2, 1], [2, 3], [0, 3]]
+_CORNER_SIGNS = [[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]]
 
 
 def _corners(rects: torch.Tensor) -> torch.Tensor:
     """The four corners of each rectangle [K, 4] as [4 K, 2], moved outward."""
-    x0, y0, x1, y1 = rects.unbind(-1)
-    xs = (x0, x1, x1, x0)
-    ys = (y0, y0, y1, y1)
-    corners = [
-        torch.stack((x + sx * CORNER_OFFSET_CELLS, y + sy * CORNER_OFFSET_CELLS), -1)
-        for x, y, (sx, sy) in zip(xs, ys, _CORNER_SIGNS, strict=True)
-    ]
-    return torch.stack(corners, 1).reshape(-1, 2)
+    signs = torch.tensor(_CORNER_SIGNS, dtype=rects.dtype)
+    corners = rects[:, _CORNER_INDEX] + CORNER_OFFSET_CELLS * signs  # [K, 4, 2]
+    return corners.reshape(-1, 2)
 
 
 def _map_table(m: Map, k: int) -> tuple[torch.Tensor, torch.Tensor]:
@@ -72,9 +69,10 @@ def _map_table(m: Map, k: int) -> tuple[torch.Tensor, torch.Tensor]:
     length = (a - b).norm(dim=-1)
     rows, cols = idx[i][clear].numpy(), idx[j][clear].numpy()
     graph = scipy.sparse.coo_matrix((length[clear].numpy(), (rows, cols)), shape=(n, n))
-    found = scipy.sparse.csgraph.dijkstra(graph.tocsr(), directed=False, indices=0)
-    cost[:n] = torch.from_numpy(found)
-    cost[:n][~usable] = torch.inf
+    found = torch.from_numpy(
+        scipy.sparse.csgraph.dijkstra(graph.tocsr(), directed=False, indices=0)
+    )
+    cost[:n] = torch.where(usable, found, torch.inf)
     return nodes, cost
 
 
