@@ -248,6 +248,17 @@ def check_shortest_route_reward(cfg: DictConfig, default: DictConfig) -> None:
     assert difference == {"reward.distance_measure"}
 
 
+def check_follow_route_reward(cfg: DictConfig, default: DictConfig) -> None:
+    assert (default.reward.yaw_reference, cfg.reward.yaw_reference) == ("goal", "route")
+    difference = {
+        key
+        for key, value in leaves(as_plain(cfg)).items()
+        if leaves(as_plain(default))[key] != value
+    }
+    assert difference == {"reward.distance_measure", "reward.yaw_reference"}
+    assert cfg.reward.distance_measure == "shortest_route"
+
+
 CLAIMS: dict[str, Callable[[DictConfig, DictConfig], None]] = {
     "turn_aware": check_turn_aware,
     "few_turns": check_few_turns,
@@ -257,6 +268,7 @@ CLAIMS: dict[str, Callable[[DictConfig, DictConfig], None]] = {
     "no_macro_reward": check_no_macro_reward,
     "paper_reward": check_paper_reward,
     "shortest_route_reward": check_shortest_route_reward,
+    "follow_route_reward": check_follow_route_reward,
 }
 
 

@@ -1,5 +1,5 @@
 """Shortest routes to the goal (usv_rl.routes) against hand values and the exact planner, and the
-reward's ``distance_measure=shortest_route`` against those routes."""
+reward's ``distance_measure=shortest_route`` and ``yaw_reference=route`` against those routes."""
 
 from __future__ import annotations
 
@@ -15,11 +15,12 @@ from usv_rl.env import EnvConfig, USVEnv
 from usv_rl.geometry import rects_by_side
 from usv_rl.map_config import RandomMapParams, map_pool, random_map
 from usv_rl.maps import Map, stack_obstacles
-from usv_rl.planners.visibility import shortest_path_length_m
+from usv_rl.planners.visibility import shortest_path, shortest_path_length_m
 from usv_rl.rewards import RewardConfig
-from usv_rl.routes import CORNER_OFFSET_CELLS, route_distance, route_tables
+from usv_rl.routes import CORNER_OFFSET_CELLS, route_and_first_node, route_distance, route_tables
 
 ROUTE_REWARD = RewardConfig(distance_measure="shortest_route")
+ROUTE_YAW_REWARD = RewardConfig(yaw_reference="route")
 
 
 def a_map(start, goal, obstacles=(), heading_deg=0.0) -> Map:
@@ -130,3 +131,63 @@ def test_a_step_into_an_obstacle_under_terminate_pays_no_progress():
     td = straight.reset()
     td["action"] = torch.tensor([[0.0, 1.0]])
     assert straight.step(td)["next", "reward_terms", "distance"].item() == pytest.approx(1.0)
+
+
+def first_nodes(m: Map, points: list[tuple[float, float]]) -> list[list[float]]:
+    """route_and_first_node's first node of each point on map m."""
+    nodes, cost = route_tables([m])
+    rects, mask = stack_obstacles([m])
+    n = len(points)
+    sides, padding = rects_by_side(rects.expand(n, -1, -1), mask.expand(n, -1))
+    p = torch.tensor(points, dtype=torch.float32)
+    _, first = route_and_first_node(p, nodes.expand(n, -1, -1), cost.expand(n, -1), sides, padding)
+    return first.tolist()
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_first_node_is_the_exact_planners_first_waypoint(seed):
+    """On random maps the route's first node from the start is the second vertex of the
+    visibility-graph planner's shortest path at clearance 0 (the goal where it is in sight)."""
+    m = random_map(np.random.default_rng(seed), RandomMapParams(), size=(320, 320),
+                   cell_size_m=5.0, clearance_cells=1.0)  # fmt: skip
+    path = shortest_path(m, clearance=0.0)
+    (got,) = first_nodes(m, [m.start])
+    assert got == pytest.approx(path[1].tolist(), abs=2 * CORNER_OFFSET_CELLS)
+
+
+def test_first_node_is_the_goal_in_sight_and_where_walled_off():
+    in_sight = a_map((10.0, 10.0), (250.0, 50.0), [(100, 200, 120, 220)])
+    assert first_nodes(in_sight, [(10.0, 10.0)]) == [[250.0, 50.0]]
+    walled = a_map((50.0, 50.0), (200.0, 50.0), [(100, 0, 110, 320)])
+    assert first_nodes(walled, [(50.0, 50.0)]) == [[200.0, 50.0]]
+
+
+def yaw_term_after_one_straight_step(m: Map, reward: RewardConfig) -> tuple[float, list[float]]:
+    env = USVEnv([m], EnvConfig(), reward)
+    td = env.reset()
+    td["action"] = torch.tensor([[0.0, 1.0]])  # no rudder: the heading stays
+    out = env.step(td)["next"]
+    assert out["collisions"].item() == 0
+    return out["reward_terms", "yaw"].item(), out["position"][0].tolist()
+
+
+def test_route_yaw_is_to_the_corner_the_route_rounds_first_by_hand():
+    """Start (30, 50), goal (70, 50), box [40, 45, 60, 60] in between: the shortest route rounds
+    the corner (40, 45) first. A boat heading straight for that corner pays no yaw term under
+    yaw_reference=route, and 0.5 (cos alpha - 1) with alpha its angle off the goal's bearing under
+    the paper's reference."""
+    heading_deg = math.degrees(math.atan2(-5.0, 10.0))
+    m = a_map((30.0, 50.0), (70.0, 50.0), [(40, 45, 60, 60)], heading_deg)
+    route_term, (x, y) = yaw_term_after_one_straight_step(m, ROUTE_YAW_REWARD)
+    assert route_term == pytest.approx(0.0, abs=1e-6)
+    goal_term, _ = yaw_term_after_one_straight_step(m, RewardConfig())
+    alpha = math.atan2(50.0 - y, 70.0 - x) - math.radians(heading_deg)
+    assert goal_term == pytest.approx(0.5 * (math.cos(alpha) - 1.0), abs=1e-5)
+    assert goal_term < -0.05  # the two references differ here
+
+
+def test_route_yaw_is_the_paper_yaw_where_the_goal_is_in_sight():
+    m = a_map((30.0, 50.0), (250.0, 90.0), [(100, 200, 120, 220)], heading_deg=30.0)
+    route_term, _ = yaw_term_after_one_straight_step(m, ROUTE_YAW_REWARD)
+    goal_term, _ = yaw_term_after_one_straight_step(m, RewardConfig())
+    assert route_term == pytest.approx(goal_term, abs=1e-6) and goal_term < -0.01

@@ -55,7 +55,7 @@ from usv_rl.geometry import (
 )
 from usv_rl.map_config import Resample, map_pool
 from usv_rl.maps import Map, stack_obstacles
-from usv_rl.rewards import REWARD_TERMS, DistanceMeasure, RewardConfig
+from usv_rl.rewards import REWARD_TERMS, DistanceMeasure, RewardConfig, YawReference
 from usv_rl.routes import route_tables
 from usv_rl.staggered_start import StaggeredStart
 from usv_rl.step import make_step_functions
@@ -205,7 +205,10 @@ class USVEnv(EnvBase):
         self._pool_heading = torch.tensor([m.start_heading_rad() for m in self.maps], **f32)
         self._discrete_steer = torch.tensor(DISCRETE5_STEER, **f32)
         self._pool_route: tuple[torch.Tensor, torch.Tensor] | None = None  # nodes, costs
-        if reward_cfg.distance_measure == DistanceMeasure.shortest_route:
+        if (
+            reward_cfg.distance_measure == DistanceMeasure.shortest_route
+            or reward_cfg.yaw_reference == YawReference.route
+        ):
             nodes, cost = route_tables(self.maps)
             self._pool_route = (nodes.to(self.device), cost.to(self.device))
 

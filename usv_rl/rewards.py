@@ -11,7 +11,10 @@ Each term is returned on its own so that logs can show what drove learning:
   distance is ``distance_measure``: the straight line to the goal (default), or the shortest
   route round the obstacles (``shortest_route``, :mod:`usv_rl.routes`), whose steepest descent
   from every point is the way the shortest path goes.
-- ``yaw``: ``yaw * (cos(alpha) - yaw_offset)``, alpha the yaw angle to the goal after the step.
+- ``yaw``: ``yaw * (cos(alpha) - yaw_offset)``, alpha the yaw angle after the step to
+  ``yaw_reference``: the goal (the paper), or the first node of the shortest route to it
+  (``route``: the goal where it is in sight, else the corner the shortest route rounds first), so
+  that the term points the way the shortest path goes instead of into the obstacle in between.
 - ``steering``: ``steering * (cos(dpsi) - steering_offset)``, dpsi the heading change this step.
 - ``step``: a constant ``step`` every step (a cost when negative).
 - ``turn``: ``turn`` on every turning step, one whose |dpsi| reaches ``env.turn_threshold_deg``
@@ -54,6 +57,13 @@ class DistanceMeasure(StrEnum):
     shortest_route = "shortest_route"  # the shortest obstacle-free route (usv_rl.routes)
 
 
+class YawReference(StrEnum):
+    """What the yaw term measures the yaw angle to."""
+
+    goal = "goal"  # the paper: the bearing of the goal
+    route = "route"  # the bearing of the shortest route's first node (usv_rl.routes)
+
+
 class DistanceMode(StrEnum):
     """How the distance term rewards progress."""
 
@@ -73,6 +83,7 @@ class RewardConfig:
     distance_measure: DistanceMeasure = DistanceMeasure.straight_line
     yaw: float = ranged(0.5)
     yaw_offset: float = ranged(1.0)
+    yaw_reference: YawReference = YawReference.goal
     steering: float = ranged(2.0)
     steering_offset: float = ranged(1.0)
     step: float = ranged(-0.05)
@@ -90,13 +101,14 @@ def reward_terms(
     collided: torch.Tensor,
     distance_before: torch.Tensor,
     distance_after: torch.Tensor,
-    yaw_to_goal: torch.Tensor,
+    yaw_angle: torch.Tensor,
     heading_change: torch.Tensor,
     turning: torch.Tensor,
     new_turn: torch.Tensor,
     step_cells: float,
 ) -> dict[str, torch.Tensor]:
-    """Each weighted reward term, shape [N]; the reward is their sum."""
+    """Each weighted reward term, shape [N]; the reward is their sum. ``yaw_angle`` is alpha,
+    the yaw angle to the ``yaw_reference``."""
     dtype = distance_after.dtype
     if cfg.distance_mode == DistanceMode.sign:
         distance = cfg.distance * torch.sign(distance_before - distance_after)
@@ -106,7 +118,7 @@ def reward_terms(
         "goal": cfg.goal * reached.to(dtype),
         "collision": cfg.collision * collided.to(dtype),
         "distance": distance,
-        "yaw": cfg.yaw * (torch.cos(yaw_to_goal) - cfg.yaw_offset),
+        "yaw": cfg.yaw * (torch.cos(yaw_angle) - cfg.yaw_offset),
         "steering": cfg.steering * (torch.cos(heading_change) - cfg.steering_offset),
         "step": torch.full_like(distance_after, cfg.step),
         "turn": cfg.turn * turning.to(dtype),

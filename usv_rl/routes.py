@@ -13,7 +13,8 @@ one, so rectangles that touch wall off what lies between them (the planners of
 rectangles touch). Corners are moved ``CORNER_OFFSET_CELLS`` outward on both axes so that a
 route along a side clears it; lengths are exact to about that per corner on the route. Corners
 outside the map or in another rectangle, and corners that cannot reach the goal, cost inf. Used by
-the reward's ``distance_measure=shortest_route`` (:mod:`usv_rl.rewards`); lengths are in cells.
+the reward's ``distance_measure=shortest_route`` and ``yaw_reference=route``
+(:mod:`usv_rl.rewards`); lengths are in cells.
 """
 
 from __future__ import annotations
@@ -98,6 +99,18 @@ def route_distance(
     ``nodes`` [N, V, 2] and ``cost`` [N, V] (:func:`route_tables`), its rectangles side-major
     ``sides`` [4, K, N] and ``padding`` [K, N] (:func:`usv_rl.geometry.rects_by_side`). inf for
     a point that sees no usable node (inside a rectangle, or walled off from the goal)."""
+    return route_and_first_node(points, nodes, cost, sides, padding)[0]
+
+
+def route_and_first_node(
+    points: torch.Tensor,
+    nodes: torch.Tensor,
+    cost: torch.Tensor,
+    sides: torch.Tensor,
+    padding: torch.Tensor,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """:func:`route_distance` [N] and the route's first node [N, 2] (the goal, or the corner the
+    route goes to first; the goal where the route is inf), from the same arguments."""
     n, v = cost.shape
     x0 = points[:, 0, None].expand(n, v).reshape(-1)
     y0 = points[:, 1, None].expand(n, v).reshape(-1)
@@ -107,4 +120,6 @@ def route_distance(
     blocked = segment_hits_sides(x0, y0, x1, y1, sides_each, padding_each).reshape(n, v)
     length = (nodes - points[:, None]).norm(dim=-1)
     total = torch.where(blocked, torch.inf, length + cost)
-    return total.amin(dim=-1)
+    distance, first = total.min(dim=-1)
+    first = torch.where(distance.isfinite(), first, torch.zeros_like(first))  # node 0: the goal
+    return distance, nodes[torch.arange(n), first]

@@ -18,8 +18,8 @@ from usv_rl.geometry import (
     segment_hits_sides,
     segment_point_distance,
 )
-from usv_rl.rewards import RewardConfig, reward_terms
-from usv_rl.routes import route_distance
+from usv_rl.rewards import DistanceMeasure, RewardConfig, YawReference, reward_terms
+from usv_rl.routes import route_and_first_node, route_distance
 from usv_rl.traffic import step_distances
 
 
@@ -49,10 +49,12 @@ def make_step_functions(
     ``ship_mask`` [N, S]), both also find each ship's least distance during the step
     (``separation`` [N, S], inf for padding) and whether the boat hit one (``ship_hit``).
     With ``route`` (each boat's map's route nodes and costs [N, V, 2], [N, V],
-    :func:`usv_rl.routes.route_tables`), the distance term measures the shortest route to the goal
-    instead of the straight line: the straight line where the step's start has no route (walled
-    off), no progress on a colliding step (under terminate the boat may end inside or beyond an
-    obstacle). ``sense``
+    :func:`usv_rl.routes.route_tables`) the reward follows the shortest route where its config
+    says so. ``distance_measure=shortest_route``: the distance term measures the shortest route
+    to the goal instead of the straight line: the straight line where the step's start has no
+    route (walled off), no progress on a colliding step (under terminate the boat may end inside
+    or beyond an obstacle). ``yaw_reference=route``: the yaw angle is to the route's first node
+    from the boat's new position, to the goal where that has no route. ``sense``
     casts the rays (``rays_per_beam`` per beam, each beam the least of its rays) from the final
     positions (the eager blocked kernel, or compiled with a fallback to it). Positions come as
     separate x and y rows [N] (contiguous), rectangles as
@@ -65,6 +67,8 @@ def make_step_functions(
     width, height = float(size_cells[0]), float(size_cells[1])
     max_range = float(max_range_cells)
     step_cells = float(kinematic_params.step_cells)
+    route_distance_term = reward_cfg.distance_measure == DistanceMeasure.shortest_route
+    route_yaw = reward_cfg.yaw_reference == YawReference.route
 
     def outcome(x0, y0, x1, y1, new_heading, heading_change, travelled_m, goal, sides, padding,
                 last_turn_direction, path_length_m, turns, collisions, reached_goal,
@@ -89,23 +93,27 @@ def make_step_functions(
         direction = torch.where(turning, torch.sign(heading_change), torch.zeros_like(x1))
         new_turn = turning & (direction != last_turn_direction)
         to_goal = goal - new_position
-        yaw_to_goal = wrap_angle(torch.atan2(to_goal[:, 1], to_goal[:, 0]) - new_heading)
         distance_before, distance_after = (goal - position).norm(dim=-1), to_goal.norm(dim=-1)
-        if route is not None:  # where the start has no route: the straight line
-            before = route_distance(position, *route, sides, padding)
-            after = route_distance(new_position, *route, sides, padding)
-            # a colliding step (ended in or past an obstacle under terminate) pays no progress
-            after = torch.where(collided | after.isinf(), before, after)
-            usable = before.isfinite()
-            distance_before = torch.where(usable, before, distance_before)
-            distance_after = torch.where(usable, after, distance_after)
+        aim = to_goal  # where the yaw angle is measured to
+        if route is not None:
+            route_after, first_node = route_and_first_node(new_position, *route, sides, padding)
+            if route_yaw:  # the first node is the goal where it is in sight or there is no route
+                aim = first_node - new_position
+            if route_distance_term:  # where the step's start has no route: the straight line
+                before = route_distance(position, *route, sides, padding)
+                # a colliding step (ended in or past an obstacle under terminate) pays no progress
+                after = torch.where(collided | route_after.isinf(), before, route_after)
+                usable = before.isfinite()
+                distance_before = torch.where(usable, before, distance_before)
+                distance_after = torch.where(usable, after, distance_after)
+        yaw_angle = wrap_angle(torch.atan2(aim[:, 1], aim[:, 0]) - new_heading)
         terms = reward_terms(
             reward_cfg,
             reached=reached,
             collided=collided,
             distance_before=distance_before,
             distance_after=distance_after,
-            yaw_to_goal=yaw_to_goal,
+            yaw_angle=yaw_angle,
             heading_change=heading_change,
             turning=turning,
             new_turn=new_turn,
