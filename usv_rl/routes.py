@@ -122,4 +122,4 @@ def route_and_first_node(
     total = torch.where(blocked, torch.inf, length + cost)
     distance, first = total.min(dim=-1)
     first = torch.where(distance.isfinite(), first, torch.zeros_like(first))  # node 0: the goal
-    return distance, nodes[torch.arange(n), first]
+    return distance, nodes[torch.arange(n, device=nodes.device), first]
