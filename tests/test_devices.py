@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 import torch
@@ -14,7 +15,7 @@ from torchrl.collectors import Collector, MultiSyncCollector
 
 from usv_rl import compose, make_env
 from usv_rl.algos import make_agent
-from usv_rl.devices import resolve_device
+from usv_rl.devices import machine, resolve_device
 from usv_rl.env import worker_env_factories
 from usv_rl.errors import UsvConfigError
 
@@ -217,3 +218,16 @@ def test_a_run_trained_elsewhere_resumes_here_on_another_device(tmp_path, monkey
     resumed = torch.load(tmp_path / "second" / "checkpoint.pt", weights_only=False)
     assert resumed["counters"]["frames"] == 1024 and resumed["config"]["device"] == "cpu"
     capsys.readouterr()
+
+
+def test_machine_records_the_cpu_kernels_and_threads_torch_runs_here():
+    """machine() against torch's own answers and /proc/cpuinfo read by hand."""
+    record = machine()
+    assert record["torch_cpu_capability"] == torch.backends.cpu.get_cpu_capability()
+    assert record["torch_threads"] == torch.get_num_threads()
+    assert record["torch"] == torch.__version__
+    cpuinfo = Path("/proc/cpuinfo")
+    if cpuinfo.exists() and "model name" in cpuinfo.read_text():
+        names = [line.split(":", 1)[1].strip() for line in cpuinfo.read_text().splitlines()
+                 if line.startswith("model name")]  # fmt: skip
+        assert record["cpu"] == names[0]

@@ -100,6 +100,7 @@ def test_smoke_training_logs_a_complete_mlflow_run(smoke_run):
     artifacts = {a.path for a in client.list_artifacts(run.info.run_id)}
     for name in (
         "config.yaml",
+        "machine.json",
         "checkpoint.pt",
         "eval.json",
         "reward_curve.png",

@@ -40,6 +40,7 @@ from tqdm.auto import tqdm
 from usv_rl.algos import Agent, make_agent, restore_agent, select_policy
 from usv_rl.algos.common import whole_batches
 from usv_rl.checkpoint import CHECKPOINT_NAME, RunLock, load_checkpoint, save_checkpoint
+from usv_rl.devices import machine
 from usv_rl.env import make_env, worker_env_factories
 from usv_rl.errors import UsvConfigError
 from usv_rl.evaluation import (
@@ -280,6 +281,7 @@ def set_up(cfg: Any, run_dir: Path, overrides: list[str]) -> Run:
         config_path = run_dir / "config.yaml"
         config_path.write_text(OmegaConf.to_yaml(cfg, resolve=True))
         logger.log_artifact(config_path)
+        logger.log_artifact(write_json(machine(), run_dir / "machine.json"))
 
         frames = budget.total_frames or cfg.algo.total_frames
         total_frames = whole_batches(frames, cfg.algo.frames_per_batch)
