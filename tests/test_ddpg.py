@@ -85,6 +85,8 @@ def test_defaults_are_the_papers():
         ("n_steps", 0, "algo.n_steps: 0 must be >= 1"),
         ("actor_lr", float("inf"), "algo.actor_lr: inf must be > 0"),
         ("hidden_sizes", [], r"algo.hidden_sizes: \[\] needs at least one"),
+        ("actor_smoothness_weight", -1.0, "algo.actor_smoothness_weight: -1.0 must be >= 0"),
+        ("actor_smoothness_sigma", 0.0, "algo.actor_smoothness_sigma: 0.0 must be > 0"),
     ],
 )
 def test_construction_checks_name_the_field(field, value, match):
@@ -283,6 +285,58 @@ def test_uniform_one_step_buffer_is_plain():
     assert buffer.transform is None or len(buffer.transform) == 0
     assert "steps_to_next_obs" not in stored.keys()  # noqa: SIM118
     torch.testing.assert_close(stored["next", "reward"], data["next", "reward"])
+
+
+# --------------------------------------------------------------------------- CAPS smoothness
+def hand_actor(loss, obs: torch.Tensor) -> torch.Tensor:
+    """mu(obs) written out for a one-hidden-layer actor: tanh(W2 relu(W1 x + b1) + b2)."""
+    (b1, w1), (b2, w2) = zip(*[iter(weights(loss.actor_network_params))] * 2, strict=True)
+    return torch.tanh(torch.relu(obs @ w1.T + b1) @ w2.T + b2)  # the box is [-1, 1]
+
+
+def test_actor_smoothness_by_hand():
+    torch.manual_seed(3)
+    cfg = small_cfg(hidden_sizes=[5])
+    _, _, loss, _, _ = build(cfg)
+    obs = torch.rand(7, OBS_DIM) * 2 - 1
+    batch = TensorDict({"observation": obs}, [7])
+    torch.manual_seed(11)
+    value = ddpg.actor_smoothness(loss, batch, sigma=0.3)
+    torch.manual_seed(11)
+    near = obs + 0.3 * torch.randn_like(obs)  # the same draw
+    expected = (hand_actor(loss, obs) - hand_actor(loss, near)).pow(2).sum(-1).sqrt().mean()
+    torch.testing.assert_close(value, expected)
+    # the gradient reaches the loss's actor parameters, and only them
+    value.backward()
+    w1 = weights(loss.actor_network_params)[1]
+    assert w1.grad is not None and w1.grad.abs().sum() > 0
+    assert all(p.grad is None for p in weights(loss.value_network_params))
+
+
+def smoothness_after(weight: float, steps: int = 60) -> tuple[float, dict[str, float]]:
+    """The smoothness term on a fixed batch after ``steps`` DDPG updates with ``weight``."""
+    torch.manual_seed(4)
+    cfg = small_cfg(actor_smoothness_weight=weight, actor_smoothness_sigma=0.2)
+    _, _, loss, updater, optimizers = build(cfg)
+    buffer = replay.make_replay_buffer(cfg)
+    data = hand_chunk(0, 10)
+    data["observation"] = torch.rand(N_ENVS, 10, OBS_DIM) * 2 - 1
+    data["next", "observation"] = torch.rand(N_ENVS, 10, OBS_DIM) * 2 - 1
+    data["next", "reward"] = torch.randn(N_ENVS, 10, 1)
+    replay.extend_buffer(buffer, data)
+    sample = buffer.sample()
+    for _ in range(steps):
+        stats = ddpg.ddpg_update(sample, loss, optimizers, updater, buffer, cfg)
+    torch.manual_seed(5)
+    with torch.no_grad():
+        return float(ddpg.actor_smoothness(loss, sample, sigma=0.2)), stats
+
+
+def test_actor_smoothness_weight_smooths_the_actor_and_is_logged():
+    off, stats_off = smoothness_after(0.0)
+    on, stats_on = smoothness_after(20.0)
+    assert "actor_smoothness" not in stats_off and stats_on["actor_smoothness"] >= 0
+    assert on < 0.5 * off, (on, off)
 
 
 # --------------------------------------------------------------------------- priorities

@@ -33,6 +33,17 @@ def build(cfg: TD3Config):
     return actor, critic, loss
 
 
+def learner_parts(cfg: TD3Config, loss, seed: int):
+    """Adams, the soft updater and a replay buffer holding 16 transitions drawn with ``seed``."""
+    optimizers = replay.actor_critic_adams(
+        cfg, loss.actor_network_params, loss.qvalue_network_params
+    )
+    updater = replay.FusedSoftUpdate(loss, tau=cfg.tau)
+    buffer = replay.make_replay_buffer(cfg)
+    replay.extend_buffer(buffer, transitions(16, seed=seed).reshape(2, 8))
+    return optimizers, updater, buffer
+
+
 def target_action(actor, loss, next_obs) -> torch.Tensor:
     net = copy.deepcopy(actor)
     loss.target_actor_network_params.to_module(net)
@@ -109,6 +120,28 @@ def test_actor_and_targets_move_every_policy_delay_steps():
     assert moved == [True, True, True, True]
 
 
+def delayed_pair(weight: float) -> tuple[dict[str, float], dict[str, float], torch.Tensor]:
+    """Stats of a critic-only step and then a full step with ``actor_smoothness_weight``, and an
+    actor weight after them; the same nets, data and draws whatever the weight."""
+    torch.manual_seed(6)
+    cfg = small_cfg(actor_smoothness_weight=weight)
+    _, _, loss = build(cfg)
+    optimizers, updater, buffer = learner_parts(cfg, loss, seed=6)
+    sample = buffer.sample()
+    critic_only = td3.td3_update(sample, loss, optimizers, updater, buffer, cfg, False)
+    full = td3.td3_update(sample, loss, optimizers, updater, buffer, cfg, True)
+    return critic_only, full, next(iter(loss.actor_network_params.values(True, True))).clone()
+
+
+def test_actor_smoothness_joins_the_actor_step_only():
+    critic_only, full, actor_weight = delayed_pair(3.0)
+    _, plain, plain_actor_weight = delayed_pair(0.0)
+    assert "actor_smoothness" not in critic_only and "actor_smoothness" not in plain
+    assert full["actor_smoothness"] > 0
+    assert full["loss_actor"] == pytest.approx(plain["loss_actor"], rel=1e-6)  # -Q is logged
+    assert not torch.equal(actor_weight, plain_actor_weight)  # the term moved the actor
+
+
 def test_agent_delays_the_actor_and_keeps_the_phase_in_its_state():
     from usv_rl import compose, make_env
     from usv_rl.algos import make_agent
@@ -131,13 +164,8 @@ def test_priority_is_the_larger_critics_abs_td_error_pow_alpha():
     torch.manual_seed(3)
     cfg = small_cfg(replay="prioritized", alpha=0.6, gamma=0.9, policy_noise=0.0)
     actor, critic, loss = build(cfg)
-    optimizers = replay.actor_critic_adams(
-        cfg, loss.actor_network_params, loss.qvalue_network_params
-    )
-    # before the hand target: creating it may sync the targets
-    updater = replay.FusedSoftUpdate(loss, tau=cfg.tau)
-    buffer = replay.make_replay_buffer(cfg)
-    replay.extend_buffer(buffer, transitions(16, seed=3).reshape(2, 8))
+    # before the hand target: creating the updater may sync the targets
+    optimizers, updater, buffer = learner_parts(cfg, loss, seed=3)
     sample = buffer.sample()
     next_obs = sample["next", "observation"]
     a_next = target_action(actor, loss, next_obs)  # no target noise: deterministic

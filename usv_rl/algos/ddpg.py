@@ -14,12 +14,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import torch
-from tensordict import TensorDictBase
+from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModule, TensorDictSequential
 from torchrl.data import Bounded, TensorDictReplayBuffer, TensorSpec
 from torchrl.envs import EnvBase
 from torchrl.modules import OrnsteinUhlenbeckProcessModule, TanhModule, ValueOperator
-from torchrl.objectives import DDPGLoss, ValueEstimators
+from torchrl.objectives import DDPGLoss, TD3Loss, ValueEstimators
 
 import usv_rl.algos.common as common
 import usv_rl.algos.replay as replay
@@ -38,6 +38,11 @@ class DDPGConfig(replay.OffPolicyConfig):
     ou_sigma_min: float = ranged(0.05, ge=0)  # sigma anneals linearly to this over ...
     ou_annealing_frames: int = ranged(150_000, ge=1)  # ... this many frames
     ou_dt: float = ranged(1.0, gt=0)  # Lillicrap et al.'s step; stationary std ~0.38, ~7 steps
+    # CAPS's spatial smoothness (Mysore et al. 2021; also TD3's), off at 0: the actor's loss adds
+    # weight * mean ||mu(s) - mu(s + e)||_2 over the sample, e ~ N(0, sigma^2) per observation
+    # component (the components lie in [-1, 1]), so nearby observations get nearby actions
+    actor_smoothness_weight: float = ranged(0.0, ge=0)
+    actor_smoothness_sigma: float = ranged(0.05, gt=0)
     # 200k frames (within budget.max_minutes; a run stops at the first confirmed check that
     # meets the target), so that checks follow the end of the OU annealing: at 100k DDPG's final
     # evaluation met the whole target on none of Table 4's 5 seeds (seed 3: 1.1003 x the bound),
@@ -139,6 +144,17 @@ def make_optimizers(cfg: DDPGConfig, loss: DDPGLoss) -> dict[str, torch.optim.Op
     return replay.actor_critic_adams(cfg, loss.actor_network_params, loss.value_network_params)
 
 
+def actor_smoothness(loss: DDPGLoss | TD3Loss, batch: TensorDictBase, sigma: float) -> torch.Tensor:
+    """CAPS's spatial term: mean over the sample of ||mu(s) - mu(s + e)||_2, e ~ N(0, sigma^2)."""
+    obs = batch["observation"].detach()
+    near = obs + sigma * torch.randn_like(obs)
+    both = TensorDict({"observation": torch.cat([obs, near])}, batch_size=[2 * obs.shape[0]])
+    with loss.actor_network_params.to_module(loss.actor_network, preserve_module_state=False):
+        action = loss.actor_network(both)["action"]
+    here, there = action.chunk(2)
+    return torch.linalg.vector_norm(here - there, dim=-1).mean()
+
+
 def ddpg_update(
     batch: TensorDictBase,
     loss: DDPGLoss,
@@ -153,21 +169,23 @@ def ddpg_update(
 
     # The actor's gradient (eq. 8) goes through the critic just updated; critic weights detached.
     loss_actor, _ = loss.loss_actor(batch)
+    stats = {
+        "loss_value": loss_value.detach(),
+        "loss_actor": loss_actor.detach(),
+        "q_pred": metadata["pred_value"].mean(),
+        "q_target": metadata["target_value"].mean(),
+        "td_abs": metadata["td_error"].sqrt().mean(),
+    }
+    if cfg.actor_smoothness_weight > 0:
+        smoothness = actor_smoothness(loss, batch, cfg.actor_smoothness_sigma)
+        loss_actor = loss_actor + cfg.actor_smoothness_weight * smoothness
+        stats["actor_smoothness"] = smoothness.detach()
     replay.descend(optimizers["actor"], loss_actor, cfg.grad_clip)
 
     target_updater.step()
     replay.update_priorities(buffer, batch, metadata["td_error"].clamp_min(0.0).sqrt())
-    stats = torch.stack(
-        [
-            loss_value.detach(),
-            loss_actor.detach(),
-            metadata["pred_value"].mean(),
-            metadata["target_value"].mean(),
-            metadata["td_error"].sqrt().mean(),
-        ]
-    ).tolist()
-    names = ("loss_value", "loss_actor", "q_pred", "q_target", "td_abs")
-    return dict(zip(names, stats, strict=True))
+    values = torch.stack(list(stats.values())).tolist()  # one sync for all of them
+    return dict(zip(stats, values, strict=True))
 
 
 class DDPGAgent(replay.OffPolicyAgent):

@@ -81,9 +81,13 @@ def td3_update(
     }
     if update_actor:
         loss_actor, _ = loss.actor_loss(batch)
+        stats["loss_actor"] = loss_actor.detach()
+        if cfg.actor_smoothness_weight > 0:
+            smoothness = ddpg.actor_smoothness(loss, batch, cfg.actor_smoothness_sigma)
+            loss_actor = loss_actor + cfg.actor_smoothness_weight * smoothness
+            stats["actor_smoothness"] = smoothness.detach()
         replay.descend(optimizers["actor"], loss_actor, cfg.grad_clip)
         target_updater.step()
-        stats["loss_actor"] = loss_actor.detach()
     squared = metadata["td_error"].max(0).values  # [2 critics, batch]: the larger
     replay.update_priorities(buffer, batch, squared.clamp_min(0.0).sqrt())
     values = torch.stack(list(stats.values())).tolist()  # one sync for all of them
