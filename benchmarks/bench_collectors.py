@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import time
 from pathlib import Path
 
@@ -24,6 +23,7 @@ import torch
 from usv_rl import compose, make_env
 from usv_rl.algos import make_agent
 from usv_rl.env import worker_env_factories
+from usv_rl.tracking import provenance
 
 MODELS = {"kinematic": [], "disturbed": ["+experiment=dynamic_disturbed"]}
 STEPS_PER_BATCH = 64
@@ -83,8 +83,7 @@ def main() -> None:
         "steps_per_batch": STEPS_PER_BATCH,
         "batches": args.batches,
         "cpus": os.cpu_count(),
-        "torch": torch.__version__,
-        "cpu": platform.processor(),
+        **provenance(),
     }
     out.write_text(json.dumps({"meta": meta, "rows": rows}, indent=2))
     print(f"wrote {out}")

@@ -18,6 +18,7 @@ import torch
 
 from usv_rl import compose, make_env
 from usv_rl.algos import make_agent
+from usv_rl.tracking import provenance
 
 
 def measure(replay: str, n_steps: int, frames: int) -> float:
@@ -50,7 +51,7 @@ def main() -> None:
         print(f"{replay:<22} n_steps={n_steps}  {fps:8.1f} frames/s")
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps({"frames": args.frames, "rows": rows}, indent=2))
+    out.write_text(json.dumps({"frames": args.frames, **provenance(), "rows": rows}, indent=2))
     print(f"wrote {out}")
 
 

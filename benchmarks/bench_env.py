@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import platform
 import sys
 import time
 from pathlib import Path
@@ -29,6 +28,7 @@ from usv_rl import compose, make_env
 from usv_rl.devices import resolve_device
 from usv_rl.errors import UsvConfigError
 from usv_rl.map_config import map_pool
+from usv_rl.tracking import provenance
 
 
 def steps_per_second(fn, n_boats: int, min_time_s: float, device: torch.device) -> float:
@@ -179,8 +179,7 @@ def main() -> None:
         "integrator": args.integrator,
         "threads": args.threads,
         "numba_threading_layer": numba_layer(),
-        "torch": torch.__version__,
-        "cpu": platform.processor(),
+        **provenance(),
     }
     out.write_text(json.dumps({"meta": meta, "rows": rows}, indent=2))
     print(f"wrote {out}")

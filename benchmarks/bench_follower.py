@@ -24,6 +24,7 @@ from pathlib import Path
 from usv_rl import compose
 from usv_rl.evaluation import HELD_OUT, evaluation_sets, held_out_maps
 from usv_rl.planners.sailing import plan_and_sail
+from usv_rl.tracking import provenance
 
 WORLDS = {
     "kinematic": [],
@@ -92,7 +93,7 @@ def main() -> None:
                 )
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    meta = {"speed_control": args.speed_control, "tuning_seed": args.tuning_seed}
+    meta = {"speed_control": args.speed_control, "tuning_seed": args.tuning_seed, **provenance()}
     out.write_text(json.dumps({**meta, "rows": rows}, indent=2))
     print(f"wrote {out}")
 

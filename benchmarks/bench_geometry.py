@@ -11,7 +11,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import platform
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -24,6 +23,7 @@ from usv_rl.geometry import (
     segment_hits_rects,
     segment_point_distance,
 )
+from usv_rl.tracking import provenance
 
 THREADS = 2
 BATCHES = (1, 64, 1024, 4096)
@@ -134,8 +134,7 @@ def main() -> None:
         "n_rects": N_RECTS,
         "max_range": MAX_RANGE,
         "target_ms_cast_rays_4096": TARGET_MS,
-        "torch": torch.__version__,
-        "machine": platform.processor() or platform.machine(),
+        **provenance(),
         "first_compiled_call_s": {str(n): seconds for n, seconds in compile_s.items()},
         "rows": rows,
     }

@@ -23,6 +23,7 @@ import torch
 
 from usv_rl import compose
 from usv_rl.evaluation import HELD_OUT, train_set_name
+from usv_rl.tracking import provenance
 from usv_rl.training import train
 
 
@@ -113,6 +114,7 @@ def main() -> None:
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     record = {"tag": args.tag, "overrides": args.overrides, "rows": rows, **summary}
+    record |= provenance()
     out.write_text(json.dumps(record, indent=2))
     print(f"wrote {out}")
 

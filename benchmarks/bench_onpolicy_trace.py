@@ -21,6 +21,7 @@ from tqdm import tqdm
 
 from usv_rl import compose, make_env
 from usv_rl.algos import make_agent
+from usv_rl.tracking import provenance
 
 
 def main() -> None:
@@ -56,7 +57,7 @@ def main() -> None:
     collector.shutdown()
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps({"overrides": overrides, "rows": rows}, indent=1))
+    out.write_text(json.dumps({"overrides": overrides, **provenance(), "rows": rows}, indent=1))
     print(f"wrote {out}")
 
 

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import platform
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
@@ -23,6 +22,7 @@ from usv_rl.map_config import RandomMapParams, random_map
 from usv_rl.maps import occupancy_grid
 from usv_rl.planners import astar, path_length, shortest_path, theta_star
 from usv_rl.planners.grid import grid_graph
+from usv_rl.tracking import provenance
 
 
 @dataclass
@@ -143,7 +143,7 @@ def main() -> None:
     out.parent.mkdir(parents=True, exist_ok=True)
     record = {
         "config": asdict(cfg),
-        "machine": {"python": platform.python_version(), "processor": platform.machine()},
+        **provenance(),
         "timings": summary,
         "length_ratio_to_shortest": ratios,
         "per_map": {"timings_ms": timings, "lengths_cells": lengths},

@@ -29,6 +29,7 @@ from tensordict.nn import TensorDictModuleBase
 import usv_rl.gym_adapter  # noqa: F401  (registers usv_rl/USV-v0)
 from usv_rl import compose
 from usv_rl.evaluation import confirmations, greedy_check, is_solved
+from usv_rl.tracking import provenance
 
 
 class SB3Policy(TensorDictModuleBase):
@@ -140,6 +141,7 @@ def main() -> None:
         "steps": int(model.num_timesteps),
         "wall_s": round(wall_s, 1),
         "steps_per_s": round(model.num_timesteps / wall_s, 1),
+        **provenance(),
         "checks": check.checks,
     }
     print(json.dumps({k: v for k, v in result.items() if k != "checks"}))

@@ -26,6 +26,7 @@ from usv_rl.tracking import (
     git_commit,
     make_logger,
     parent_run_id_from_env,
+    provenance,
     resolve_tracking_uri,
 )
 
@@ -310,6 +311,17 @@ def test_git_commit(tmp_path: Path) -> None:
         [*git, "log", "-1", "--format=%h"], check=True, capture_output=True, text=True
     ).stdout.strip()
     assert git_commit(tmp_path) == expected
+
+
+def test_provenance_names_this_checkout_and_this_machine() -> None:
+    repo = Path(__file__).resolve().parent.parent
+    head = subprocess.run(
+        ["git", "-C", str(repo), "log", "-1", "--format=%h"], capture_output=True, text=True
+    ).stdout.strip()
+    record = provenance()
+    assert record["commit"] == (head or None)
+    assert set(record) == {"commit", "machine"}
+    assert record["machine"]["torch_threads"] == torch.get_num_threads()
 
 
 def test_a_fetched_checkpoint_is_downloaded_once_and_removed_with_the_process_folder(

@@ -48,6 +48,7 @@ from torchrl.record.loggers import Logger
 from torchrl.record.loggers.common import _make_metrics_safe
 
 from usv_rl.checkpoint import CHECKPOINT_NAME, load_checkpoint
+from usv_rl.devices import machine
 from usv_rl.errors import UsvConfigError
 from usv_rl.fields import as_schema, check_fields, ranged
 
@@ -244,6 +245,12 @@ def git_commit(path: str | Path | None = None) -> str | None:
     except (OSError, subprocess.SubprocessError):
         return None
     return out.stdout.strip() or None
+
+
+def provenance() -> dict[str, Any]:
+    """Where a benchmark's numbers came from: HEAD's short sha (None outside git) and the
+    machine (:func:`usv_rl.devices.machine`, with the thread count torch has now)."""
+    return {"commit": git_commit(), "machine": machine()}
 
 
 def flatten_params(cfg: Any, sep: str = ".") -> dict[str, str]:
