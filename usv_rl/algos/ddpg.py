@@ -38,10 +38,11 @@ class DDPGConfig(replay.OffPolicyConfig):
     ou_sigma_min: float = ranged(0.05, ge=0)  # sigma anneals linearly to this over ...
     ou_annealing_frames: int = ranged(150_000, ge=1)  # ... this many frames
     ou_dt: float = ranged(1.0, gt=0)  # Lillicrap et al.'s step; stationary std ~0.38, ~7 steps
-    # CAPS's spatial smoothness (Mysore et al. 2021; also TD3's), off at 0: the actor's loss adds
+    # CAPS's spatial smoothness (Mysore et al. 2021; also TD3's; 0: off): the actor's loss adds
     # weight * mean ||mu(s) - mu(s + e)||_2 over the sample, e ~ N(0, sigma^2) per observation
-    # component (the components lie in [-1, 1]), so nearby observations get nearby actions
-    actor_smoothness_weight: float = ranged(0.0, ge=0)
+    # component (the components lie in [-1, 1]), so nearby observations get nearby actions. At
+    # 2.0 DDPG met its whole target on 4 of Table 4's 5 seeds, at 0 on 2 (README, "Smoothness")
+    actor_smoothness_weight: float = ranged(2.0, ge=0)
     actor_smoothness_sigma: float = ranged(0.05, gt=0)
     # 200k frames (within budget.max_minutes; a run stops at the first confirmed check that
     # meets the target), so that checks follow the end of the OU annealing: at 100k DDPG's final
