@@ -23,11 +23,12 @@ import torch
 
 from usv_rl import compose
 from usv_rl.evaluation import HELD_OUT, train_set_name
-from usv_rl.tracking import provenance
+from usv_rl.tracking import git_commit, provenance
 from usv_rl.training import train
 
 
 def main() -> None:
+    commit = git_commit()  # HEAD at the start: it may move during a long run
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--max-frames", type=int, default=200_000)
@@ -114,7 +115,7 @@ def main() -> None:
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     record = {"tag": args.tag, "overrides": args.overrides, "rows": rows, **summary}
-    record |= provenance()
+    record |= provenance() | {"commit": commit}
     out.write_text(json.dumps(record, indent=2))
     print(f"wrote {out}")
 

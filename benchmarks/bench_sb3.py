@@ -29,7 +29,7 @@ from tensordict.nn import TensorDictModuleBase
 import usv_rl.gym_adapter  # noqa: F401  (registers usv_rl/USV-v0)
 from usv_rl import compose
 from usv_rl.evaluation import confirmations, greedy_check, is_solved
-from usv_rl.tracking import provenance
+from usv_rl.tracking import git_commit, provenance
 
 
 class SB3Policy(TensorDictModuleBase):
@@ -85,6 +85,7 @@ class SolvedCheck(BaseCallback):
 
 
 def main() -> None:
+    commit = git_commit()  # HEAD at the start: it may move during a long run
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--time-limit-s", type=float, default=900.0)
@@ -142,6 +143,7 @@ def main() -> None:
         "wall_s": round(wall_s, 1),
         "steps_per_s": round(model.num_timesteps / wall_s, 1),
         **provenance(),
+        "commit": commit,
         "checks": check.checks,
     }
     print(json.dumps({k: v for k, v in result.items() if k != "checks"}))
