@@ -41,7 +41,8 @@ class DDPGConfig(replay.OffPolicyConfig):
     # CAPS's spatial smoothness (Mysore et al. 2021; also TD3's; 0: off): the actor's loss adds
     # weight * mean ||mu(s) - mu(s + e)||_2 over the sample, e ~ N(0, sigma^2) per observation
     # component (the components lie in [-1, 1]), so nearby observations get nearby actions. At
-    # 2.0 DDPG met its whole target on 4 of Table 4's 5 seeds, at 0 on 2 (README, "Smoothness")
+    # 2.0 DDPG met its whole target on 4 of Table 4's 5 seeds, at 0 on 2 (README, "DDPG's actor
+    # smoothness term"; in usv-table4 itself on 2: two seeds hit the 15 minutes)
     actor_smoothness_weight: float = ranged(2.0, ge=0)
     actor_smoothness_sigma: float = ranged(0.05, gt=0)
     # 200k frames (within budget.max_minutes; a run stops at the first confirmed check that
