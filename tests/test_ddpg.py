@@ -335,8 +335,15 @@ def smoothness_after(weight: float, steps: int = 60) -> tuple[float, dict[str, f
 def test_actor_smoothness_weight_smooths_the_actor_and_is_logged():
     off, stats_off = smoothness_after(0.0)
     on, stats_on = smoothness_after(20.0)
-    assert "actor_smoothness" not in stats_off and stats_on["actor_smoothness"] >= 0
+    assert "actor_smoothness" not in stats_off and stats_on["actor_smoothness"] > 0
     assert on < 0.5 * off, (on, off)
+
+
+def test_the_logged_actor_loss_is_minus_q_alone():
+    _, first_off = smoothness_after(0.0, steps=1)  # the same nets and critic step either way
+    _, first_on = smoothness_after(20.0, steps=1)
+    assert first_on["loss_actor"] == pytest.approx(first_off["loss_actor"], rel=1e-6)
+    assert first_on["loss_value"] == pytest.approx(first_off["loss_value"], rel=1e-6)
 
 
 # --------------------------------------------------------------------------- priorities

@@ -1,0 +1,43 @@
+"""The critic's slope along the action, |dQ/da|, over greedy states of a DDPG checkpoint, and how
+far the actor's action moves under observation noise of a few sizes.
+
+    python docs/results/issue11/actor_smoothness/dqda.py RUN/checkpoint.pt
+"""
+
+import sys
+
+import torch
+from omegaconf import OmegaConf
+from tensordict import TensorDict
+from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
+
+from usv_rl.algos import make_agent, restore_evaluated_policy
+from usv_rl.checkpoint import load_checkpoint
+from usv_rl.env import make_env
+
+torch.set_num_threads(1)
+path = sys.argv[1]
+state = load_checkpoint(path)
+cfg = OmegaConf.merge(state["config"], {"logger": {"backend": "none"}})
+env = make_env(cfg, batch_size=8, seed=5)
+agent = make_agent(cfg.algo, make_env(cfg, batch_size=cfg.algo.num_envs))
+restore_evaluated_policy(agent, state, path, cfg.budget.keep_best)
+observations = []
+with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+    td = env.reset()
+    for _ in range(100):
+        td = agent.greedy_policy(td)
+        observations.append(td["observation"].clone())
+        td = step_mdp(env.step(td))
+obs = torch.cat(observations)
+n = obs.shape[0]
+action = agent.actor(TensorDict({"observation": obs}, [n]))["action"].detach().requires_grad_()
+q = agent.critic(TensorDict({"observation": obs, "action": action}, [n]))["state_action_value"]
+(slope,) = torch.autograd.grad(q.sum(), action)
+print(f"{path}: {n} greedy states (8 boats x 100 steps), mean Q {q.mean():.1f}")
+print(f"|dQ/d steer| median {slope[:, 0].abs().median():.2f}, mean {slope[:, 0].abs().mean():.2f}")
+with torch.no_grad():
+    for sigma in (0.02, 0.05, 0.1):
+        near = agent.actor(TensorDict({"observation": obs + sigma * torch.randn_like(obs)}, [n]))
+        moved = (near["action"] - action).norm(dim=-1).mean()
+        print(f"sigma {sigma}: mean ||mu(s) - mu(s + e)|| = {moved:.3f}")
