@@ -3,15 +3,12 @@
 Checkpoints, ``config.yaml`` files and MLflow runs keep the resolved config a run was trained
 with. Schemas change between versions, so reading one back is lenient: a field the saved config
 lacks takes today's default, and one that no longer exists is dropped with a warning (such as
-``env.kinematic.speed_control``, which ``env.speed_control`` always overrode). A field added with
-a default that changes what a run does (:data:`BEFORE_ADDED`) takes instead the value every run
-had before it existed, so that a resumed or re-read run keeps its own problem. Every node still
+``env.kinematic.speed_control``, which ``env.speed_control`` always overrode). Every node still
 gets its schema's type and range checks.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import warnings
 from collections.abc import Mapping
 from typing import Any
@@ -40,12 +37,6 @@ NODES = {
 }
 
 
-# node -> field -> the value runs saved before the field existed were trained with
-BEFORE_ADDED: dict[str, dict[str, Any]] = {
-    "algo": {"actor_smoothness_weight": 0.0},  # DDPG's default 2.0 since 6362964
-}
-
-
 def read_saved_config(saved: Mapping[str, Any]) -> DictConfig:
     """A saved config as today's schemas would compose it (nodes typed; other keys as saved)."""
     data = OmegaConf.to_container(OmegaConf.create(dict(saved)), enum_to_str=True)
@@ -55,20 +46,12 @@ def read_saved_config(saved: Mapping[str, Any]) -> DictConfig:
         if key in NODES:
             nodes[key] = _onto(NODES[key], value, key, dropped)
         elif key == "algo" and isinstance(value, Mapping) and value.get("name") in ALGORITHMS:
-            schema = ALGORITHMS[value["name"]][0]
-            nodes[key] = _onto(schema, _as_trained(schema, value, key), key, dropped)
+            nodes[key] = _onto(ALGORITHMS[value["name"]][0], value, key, dropped)
         else:
             nodes[key] = value
     if dropped:
         warnings.warn(f"saved config: {', '.join(dropped)} no longer exist; ignored", stacklevel=2)
     return OmegaConf.create(nodes)
-
-
-def _as_trained(schema: type, value: Mapping[str, Any], where: str) -> dict[str, Any]:
-    """``value`` with each :data:`BEFORE_ADDED` field of ``schema`` it lacks set as it was then."""
-    fields = {field.name for field in dataclasses.fields(schema)}
-    then = BEFORE_ADDED.get(where, {})
-    return {**{k: v for k, v in then.items() if k in fields}, **value}
 
 
 def _onto(schema: type, value: Any, where: str, dropped: list[str]) -> DictConfig:
