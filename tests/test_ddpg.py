@@ -573,11 +573,4 @@ def test_collect_store_update_loop(sampling):
     assert len(buffer) == 4 * cfg.frames_per_batch - cfg.num_envs * cfg.n_steps
     assert len(stats) == 3 * replay.updates_per_batch(cfg)
     assert all(torch.isfinite(torch.tensor(list(s.values()))).all() for s in stats)
-    assert set(stats[0]) == {
-        "loss_value",
-        "loss_actor",
-        "q_pred",
-        "q_target",
-        "td_abs",
-        "actor_smoothness",
-    }
+    assert set(stats[0]) == {"loss_value", "loss_actor", "q_pred", "q_target", "td_abs"}

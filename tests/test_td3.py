@@ -184,5 +184,3 @@ def test_td3_keeps_the_replay_frames_that_ddpg_doubled():
     """TD3's schema inherits DDPG's; DDPG's 200k frames (its OU annealing) must not leak in."""
     assert ddpg.DDPGConfig().total_frames == 200_000
     assert TD3Config().total_frames == replay.OffPolicyConfig().total_frames == 100_000
-    assert ddpg.DDPGConfig().actor_smoothness_weight == 2.0  # nor DDPG's smoothness term
-    assert TD3Config().actor_smoothness_weight == 0.0

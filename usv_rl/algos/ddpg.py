@@ -40,10 +40,10 @@ class DDPGConfig(replay.OffPolicyConfig):
     ou_dt: float = ranged(1.0, gt=0)  # Lillicrap et al.'s step; stationary std ~0.38, ~7 steps
     # CAPS's spatial smoothness (Mysore et al. 2021; also TD3's; 0: off): the actor's loss adds
     # weight * mean ||mu(s) - mu(s + e)||_2 over the sample, e ~ N(0, sigma^2) per observation
-    # component (the components lie in [-1, 1]), so nearby observations get nearby actions. At
-    # 2.0 DDPG met its whole target on 4 of Table 4's 5 seeds, at 0 on 2 (README, "DDPG's actor
-    # smoothness term"; in usv-table4 itself on 2: two seeds hit the 15 minutes)
-    actor_smoothness_weight: float = ranged(2.0, ge=0)
+    # component, so nearby observations get nearby actions. Tried at 2.0, not the default: the
+    # whole target on 4 of Table 4's seeds 0-4 (2 at 0), on 1 of seeds 5-8 (as at 0), in
+    # usv-table4 on 2 of 5, and ~30% slower (README, "DDPG's actor smoothness term")
+    actor_smoothness_weight: float = ranged(0.0, ge=0)
     actor_smoothness_sigma: float = ranged(0.05, gt=0)
     # 200k frames (within budget.max_minutes; a run stops at the first confirmed check that
     # meets the target), so that checks follow the end of the OU annealing: at 100k DDPG's final

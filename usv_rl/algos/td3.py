@@ -39,8 +39,6 @@ class TD3Config(ddpg.DDPGConfig):
     # TD3 keeps the replay learners' 100k frames, at which its Table 4 rows and tuning sweep were
     # measured (README); DDPG's 200k was not tried with TD3
     total_frames: int = ranged(replay.OffPolicyConfig.total_frames, ge=1)
-    # DDPG's smoothness term stays off: TD3's rows were measured without it, 2.0 was not tried
-    actor_smoothness_weight: float = ranged(0.0, ge=0)
     policy_noise: float = ranged(0.2, ge=0)  # std of the target policy's action noise ...
     noise_clip: float = ranged(0.5, ge=0)  # ... clipped to +-this
     policy_delay: int = ranged(2, ge=1)  # critic steps per actor and target update
