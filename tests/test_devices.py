@@ -129,10 +129,12 @@ def eager_step():
     return one_ddpg_step()
 
 
-def test_a_compiled_ddpg_step_equals_the_eager_one(eager_step):
-    stats, params, step = one_ddpg_step("algo.compile=true")
+def test_a_compiled_ddpg_step_equals_the_eager_one():
+    noisy = "algo.actor_smoothness_weight=2.0"  # draws noise inside the step: eager's draws
+    stats, params, step = one_ddpg_step("algo.compile=true", noisy)
     assert hasattr(step, "_torchdynamo_orig_callable")  # torch.compile's wrapper
-    eager_stats, eager_params, _ = eager_step
+    assert "actor_smoothness" in stats
+    eager_stats, eager_params, _ = one_ddpg_step(noisy)
     assert stats == pytest.approx(eager_stats, rel=1e-4, abs=1e-6)
     for got, want in zip(params, eager_params, strict=True):
         torch.testing.assert_close(got, want, rtol=1e-4, atol=1e-6)

@@ -284,6 +284,9 @@ def accelerated(step: Callable, cfg: Any, device: torch.device) -> Callable:
     """A gradient step compiled with ``torch.compile`` when ``cfg.compile`` and run under
     bfloat16 autocast on ``device`` when ``cfg.amp``; ``step`` itself when neither."""
     if cfg.compile:
+        # Inductor draws its own random numbers unless told to draw eager's: with eager's the
+        # compiled step stays the eager one (DDPG's smoothness noise, TD3's target noise).
+        torch._inductor.config.fallback_random = True
         step = torch.compile(step)
     if not cfg.amp:
         return step

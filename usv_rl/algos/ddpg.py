@@ -171,6 +171,19 @@ def ddpg_update(
 
     # The actor's gradient (eq. 8) goes through the critic just updated; critic weights detached.
     loss_actor, _ = loss.loss_actor(batch)
+    smoothness = None
+    if cfg.actor_smoothness_weight > 0:
+        smoothness = actor_smoothness(loss, batch, cfg.actor_smoothness_sigma)
+        replay.descend(
+            optimizers["actor"],
+            loss_actor + cfg.actor_smoothness_weight * smoothness,
+            cfg.grad_clip,
+        )
+    else:
+        replay.descend(optimizers["actor"], loss_actor, cfg.grad_clip)
+
+    target_updater.step()
+    replay.update_priorities(buffer, batch, metadata["td_error"].clamp_min(0.0).sqrt())
     stats = {
         "loss_value": loss_value.detach(),
         "loss_actor": loss_actor.detach(),
@@ -178,14 +191,8 @@ def ddpg_update(
         "q_target": metadata["target_value"].mean(),
         "td_abs": metadata["td_error"].sqrt().mean(),
     }
-    if cfg.actor_smoothness_weight > 0:
-        smoothness = actor_smoothness(loss, batch, cfg.actor_smoothness_sigma)
-        loss_actor = loss_actor + cfg.actor_smoothness_weight * smoothness
+    if smoothness is not None:
         stats["actor_smoothness"] = smoothness.detach()
-    replay.descend(optimizers["actor"], loss_actor, cfg.grad_clip)
-
-    target_updater.step()
-    replay.update_priorities(buffer, batch, metadata["td_error"].clamp_min(0.0).sqrt())
     values = torch.stack(list(stats.values())).tolist()  # one sync for all of them
     return dict(zip(stats, values, strict=True))
 
