@@ -157,6 +157,18 @@ def actor_smoothness(loss: DDPGLoss | TD3Loss, batch: TensorDictBase, sigma: flo
     return torch.linalg.vector_norm(here - there, dim=-1).mean()
 
 
+def smoothed_actor_loss(
+    loss: DDPGLoss | TD3Loss, batch: TensorDictBase, loss_actor: torch.Tensor, cfg: DDPGConfig
+) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+    """The actor's loss plus ``actor_smoothness_weight`` times :func:`actor_smoothness` when the
+    weight is set, and the term (detached) to log; ``loss_actor`` itself and nothing when 0."""
+    if cfg.actor_smoothness_weight == 0:
+        return loss_actor, {}
+    smoothness = actor_smoothness(loss, batch, cfg.actor_smoothness_sigma)
+    total = loss_actor + cfg.actor_smoothness_weight * smoothness
+    return total, {"actor_smoothness": smoothness.detach()}
+
+
 def ddpg_update(
     batch: TensorDictBase,
     loss: DDPGLoss,
@@ -171,16 +183,8 @@ def ddpg_update(
 
     # The actor's gradient (eq. 8) goes through the critic just updated; critic weights detached.
     loss_actor, _ = loss.loss_actor(batch)
-    smoothness = None
-    if cfg.actor_smoothness_weight > 0:
-        smoothness = actor_smoothness(loss, batch, cfg.actor_smoothness_sigma)
-        replay.descend(
-            optimizers["actor"],
-            loss_actor + cfg.actor_smoothness_weight * smoothness,
-            cfg.grad_clip,
-        )
-    else:
-        replay.descend(optimizers["actor"], loss_actor, cfg.grad_clip)
+    total_actor, smoothness = smoothed_actor_loss(loss, batch, loss_actor, cfg)
+    replay.descend(optimizers["actor"], total_actor, cfg.grad_clip)
 
     target_updater.step()
     replay.update_priorities(buffer, batch, metadata["td_error"].clamp_min(0.0).sqrt())
@@ -190,9 +194,8 @@ def ddpg_update(
         "q_pred": metadata["pred_value"].mean(),
         "q_target": metadata["target_value"].mean(),
         "td_abs": metadata["td_error"].sqrt().mean(),
+        **smoothness,
     }
-    if smoothness is not None:
-        stats["actor_smoothness"] = smoothness.detach()
     values = torch.stack(list(stats.values())).tolist()  # one sync for all of them
     return dict(zip(stats, values, strict=True))
 

@@ -81,12 +81,9 @@ def td3_update(
     }
     if update_actor:
         loss_actor, _ = loss.actor_loss(batch)
-        stats["loss_actor"] = loss_actor.detach()
-        if cfg.actor_smoothness_weight > 0:
-            smoothness = ddpg.actor_smoothness(loss, batch, cfg.actor_smoothness_sigma)
-            loss_actor = loss_actor + cfg.actor_smoothness_weight * smoothness
-            stats["actor_smoothness"] = smoothness.detach()
-        replay.descend(optimizers["actor"], loss_actor, cfg.grad_clip)
+        total_actor, smoothness = ddpg.smoothed_actor_loss(loss, batch, loss_actor, cfg)
+        replay.descend(optimizers["actor"], total_actor, cfg.grad_clip)
+        stats |= {"loss_actor": loss_actor.detach(), **smoothness}
         target_updater.step()
     squared = metadata["td_error"].max(0).values  # [2 critics, batch]: the larger
     replay.update_priorities(buffer, batch, squared.clamp_min(0.0).sqrt())
