@@ -17,7 +17,7 @@ from usv_rl.env import EnvConfig, USVEnv
 from usv_rl.errors import UsvConfigError
 from usv_rl.geometry import cast_rays
 from usv_rl.maps import Map
-from usv_rl.rewards import RewardConfig
+from usv_rl.rewards import REWARD_TERMS, RewardConfig, reward_sum
 
 PAPER_REWARD = RewardConfig(
     name="paper",
@@ -126,6 +126,45 @@ def test_reward_terms_by_hand_shaped():
     assert terms["yaw"].item() == pytest.approx(cfg.yaw * (math.cos(alpha) - 1), abs=1e-5)
     assert terms["steering"].item() == pytest.approx(cfg.steering * (math.cos(psi) - 1), abs=1e-6)
     assert terms["step"].item() == pytest.approx(cfg.step)
+
+
+@pytest.mark.parametrize(
+    ("start", "obstacles", "clear_cells"),
+    [
+        ((50.0, 50.0), [(58.0, 40.0, 70.0, 60.0)], 3.0),  # the block 3 cells ahead of (55, 50)
+        ((50.0, 3.0), [], 3.0),  # the border 3 cells south of (55, 3)
+        ((50.0, 50.0), [(65.0, 40.0, 70.0, 60.0)], 10.0),  # 10 cells: beyond the margin
+    ],
+)
+def test_clearance_term_by_hand(start, obstacles, clear_cells):
+    """weight * max(0, 1 - d / margin) after a straight 5-cell step east, d by hand."""
+    cfg = RewardConfig(clearance=-1.5, clearance_margin_cells=5.0)
+    m = open_map(start=start, goal=(250.0, start[1]), obstacles=obstacles, heading_deg=0.0)
+    out = step(USVEnv([m], EnvConfig(), cfg), steer=0.0)
+    assert out["position"][0].tolist() == pytest.approx([55.0, start[1]], abs=1e-4)
+    assert out["reward_terms", "collision"].item() == 0.0
+    want = -1.5 * max(0.0, 1 - clear_cells / 5.0)
+    assert out["reward_terms", "clearance"].item() == pytest.approx(want, abs=1e-5)
+    terms = out["reward_terms"]
+    total = sum(terms[term].item() for term in terms.keys())  # noqa: SIM118 (td iterates rows)
+    assert out["reward"].item() == pytest.approx(total, abs=1e-5)
+
+
+def test_clearance_term_is_off_by_default():
+    """The default reward charges nothing beside an obstacle."""
+    m = open_map(start=(50.0, 50.0), obstacles=[(56.0, 40.0, 70.0, 60.0)], heading_deg=0.0)
+    out = step(USVEnv([m], EnvConfig(), RewardConfig()), steer=0.0)
+    assert out["reward_terms", "clearance"].item() == 0.0
+
+
+def test_reward_without_clearance_sums_as_before_it_existed():
+    """At weight 0 the reward is bitwise the stacked sum of the other terms, the sum before the
+    clearance term existed, so that earlier runs retrace to the digit."""
+    gen = torch.Generator().manual_seed(0)
+    terms = {term: torch.rand(16, generator=gen) * 10 - 5 for term in REWARD_TERMS}
+    terms["clearance"] = torch.zeros(16)
+    earlier = torch.stack([terms[t] for t in REWARD_TERMS if t != "clearance"], dim=0).sum(0)
+    assert torch.equal(reward_sum(terms), earlier)
 
 
 @pytest.mark.parametrize(("steer", "turning"), [(-1.0, True), (0.34, True), (0.33, False)])

@@ -14,8 +14,10 @@ from usv_rl import geometry
 from usv_rl.errors import UsvConfigError
 from usv_rl.geometry import (
     cast_rays,
+    clearance_from_sides,
     points_in_rects,
     points_outside,
+    rects_by_side,
     segment_hits_rects,
     segment_point_distance,
 )
@@ -592,3 +594,49 @@ def test_points_outside():
     sizes = torch.tensor([[MAP_W, MAP_H]] * 4 + [[MAP_W, MAP_H + 1]])
     assert points_outside(p, sizes).tolist() == [False, False, False, True, False]
     assert points_outside(p, (MAP_W, MAP_H)).tolist() == [False, False, False, True, True]
+
+
+def sampled_clearance(origin, rects, mask, spacing=2e-3):
+    """Oracle: least distance to points sampled along every real rectangle's edges (0 inside),
+    or to the nearest map edge, per boat."""
+    out = []
+    for (x, y), boat_rects, boat_mask in zip(*as_np(origin, rects, mask), strict=True):
+        best = min(x, y, MAP_W - x, MAP_H - y)
+        for (x0, y0, x1, y1), real in zip(boat_rects, boat_mask, strict=True):
+            if not real:
+                continue
+            if x0 <= x <= x1 and y0 <= y <= y1:
+                best = 0.0
+                continue
+            n = int(max(x1 - x0, y1 - y0) / spacing) + 2
+            ts = np.linspace(0.0, 1.0, n)
+            xs, ys = x0 + ts * (x1 - x0), y0 + ts * (y1 - y0)
+            edge_x = np.concatenate([xs, xs, np.full(n, x0), np.full(n, x1)])
+            edge_y = np.concatenate([np.full(n, y0), np.full(n, y1), ys, ys])
+            best = min(best, float(np.hypot(edge_x - x, edge_y - y).min()))
+        out.append(best)
+    return np.array(out)
+
+
+def test_clearance_matches_sampled_edges():
+    """Distance to the nearest rectangle or border, against points sampled on the edges."""
+    origin, _, rects, mask = random_scene(7, n_boats=200, n_rects=6)
+    sides, _ = rects_by_side(rects, mask)
+    got = clearance_from_sides(origin[:, 0].contiguous(), origin[:, 1].contiguous(), sides,
+                               MAP_W, MAP_H)  # fmt: skip
+    want = sampled_clearance(origin, rects, mask)
+    assert (want == 0).sum() > 5 and (want > 1).sum() > 5  # inside some, well clear of others
+    np.testing.assert_allclose(got.numpy(), want, atol=2e-3)
+
+
+def test_clearance_by_hand():
+    """Beside an edge, off a corner, inside, near the border, and with padding only."""
+    rects = torch.tensor([[RECT, RECT], [RECT, RECT], [RECT, RECT], [RECT, RECT], [RECT, RECT]])
+    mask = torch.tensor([[True, False]] * 4 + [[False, False]])
+    x = torch.tensor([7.5, 8.0, 5.0, 1.0, 10.0])
+    y = torch.tensor([6.0, 10.0, 6.0, 6.0, 7.0])
+    sides, _ = rects_by_side(rects, mask)
+    got = clearance_from_sides(x, y, sides, MAP_W, MAP_H)
+    # east of x 4..6 by 1.5; off corner (6, 8) by (2, 2); inside; border x=0 at 1; only the border
+    want = [1.5, math.hypot(2.0, 2.0), 0.0, 1.0, 7.0]
+    assert got.tolist() == pytest.approx(want, abs=1e-6)

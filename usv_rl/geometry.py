@@ -356,6 +356,23 @@ def points_outside(p: torch.Tensor, size_cells: SizeLike) -> torch.Tensor:
     return ((p < 0) | (p > size)).any(dim=-1)
 
 
+def clearance_from_sides(
+    x: torch.Tensor,
+    y: torch.Tensor,
+    sides: torch.Tensor,
+    width: float,
+    height: float,
+) -> torch.Tensor:
+    """Distance [N] in cells from each point (x, y rows [N]) to the nearest `rects_by_side`
+    rectangle or the map's border; 0 inside a rectangle or outside the map. A padding row's
+    empty y interval puts it about _FAR away."""
+    dx = torch.maximum(sides[0] - x, x - sides[2]).clamp_min(0)  # [K, N]
+    dy = torch.maximum(sides[1] - y, y - sides[3]).clamp_min(0)
+    to_rects = torch.hypot(dx, dy).amin(dim=0) if sides.shape[1] else torch.full_like(x, _FAR)
+    to_border = torch.minimum(torch.minimum(x, width - x), torch.minimum(y, height - y))
+    return torch.minimum(to_rects, to_border).clamp_min(0)
+
+
 def segment_point_distance(p0: torch.Tensor, p1: torch.Tensor, q: torch.Tensor) -> torch.Tensor:
     """Distance [N] from q to the closest point of the segment p0 -> p1."""
     delta = p1 - p0

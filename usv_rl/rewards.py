@@ -24,6 +24,10 @@ Each term is returned on its own so that logs can show what drove learning:
   direction differs from the previous step's turn), i.e. once per counted turn. The previous
   step's turn direction is the raw key ``turn_direction``; the observation component of that
   name makes this term Markov for the agent.
+- ``clearance``: ``clearance * max(0, 1 - d / clearance_margin_cells)``, d the distance in
+  cells from the boat's position after the step to the nearest obstacle or the map's border:
+  0 from the margin out, the whole weight touching; a cost when negative (default 0: off).
+  Not in the paper: it asks for a margin where a touch is an accident, not a detour.
 
 With the paper's offsets of 0 the steering term is never below cos(30 deg) ~ 0.87, so a boat
 that circles earns about +0.9 a step; offsets of 1 make both angle terms penalties only.
@@ -47,6 +51,7 @@ REWARD_TERMS: tuple[str, ...] = (
     "step",
     "turn",
     "turn_start",
+    "clearance",
 )
 
 
@@ -86,6 +91,8 @@ class RewardConfig:
     yaw_reference: YawReference = YawReference.goal
     steering: float = ranged(2.0)
     steering_offset: float = ranged(1.0)
+    clearance: float = ranged(0.0)  # weight of the margin term; 0: off
+    clearance_margin_cells: float = ranged(5.0, gt=0)  # the margin: one kinematic step (25 m)
     step: float = ranged(-0.05)
     turn: float = ranged(0.0)
     turn_start: float = ranged(-3.0)
@@ -106,14 +113,21 @@ def reward_terms(
     turning: torch.Tensor,
     new_turn: torch.Tensor,
     step_cells: float,
+    obstacle_distance_cells: torch.Tensor | None = None,
 ) -> dict[str, torch.Tensor]:
     """Each weighted reward term, shape [N]; the reward is their sum. ``yaw_angle`` is alpha,
-    the yaw angle to the ``yaw_reference``."""
+    the yaw angle to the ``yaw_reference``; ``obstacle_distance_cells`` the distance to the nearest
+    obstacle or border after the step (needed only when ``cfg.clearance`` is set)."""
     dtype = distance_after.dtype
     if cfg.distance_mode == DistanceMode.sign:
         distance = cfg.distance * torch.sign(distance_before - distance_after)
     else:
         distance = cfg.distance * (distance_before - distance_after) / step_cells
+    if cfg.clearance == 0:
+        clearance = torch.zeros_like(distance_after)
+    else:
+        inside = (1 - obstacle_distance_cells / cfg.clearance_margin_cells).clamp_min(0)
+        clearance = cfg.clearance * inside.to(dtype)
     return {
         "goal": cfg.goal * reached.to(dtype),
         "collision": cfg.collision * collided.to(dtype),
@@ -123,4 +137,13 @@ def reward_terms(
         "step": torch.full_like(distance_after, cfg.step),
         "turn": cfg.turn * turning.to(dtype),
         "turn_start": cfg.turn_start * new_turn.to(dtype),
+        "clearance": clearance,
     }
+
+
+def reward_sum(terms: dict[str, torch.Tensor]) -> torch.Tensor:
+    """The reward [N]: the sum of the terms. The terms before ``clearance`` are stacked and summed
+    as before it existed and ``clearance`` is added after, so that its default weight 0 leaves
+    every earlier run bitwise unchanged (a stacked sum's rounding depends on its length)."""
+    earlier = [terms[term] for term in REWARD_TERMS if term != "clearance"]
+    return torch.stack(earlier, dim=0).sum(0) + terms["clearance"]

@@ -15,10 +15,17 @@ from usv_rl.dynamics import KinematicParams, kinematic_step, wrap_angle
 from usv_rl.geometry import (
     beam_lines,
     beam_ranges,
+    clearance_from_sides,
     segment_hits_sides,
     segment_point_distance,
 )
-from usv_rl.rewards import DistanceMeasure, RewardConfig, YawReference, reward_terms
+from usv_rl.rewards import (
+    DistanceMeasure,
+    RewardConfig,
+    YawReference,
+    reward_sum,
+    reward_terms,
+)
 from usv_rl.routes import route_and_first_node, route_distance
 from usv_rl.traffic import step_distances
 
@@ -107,6 +114,9 @@ def make_step_functions(
                 distance_before = torch.where(usable, before, distance_before)
                 distance_after = torch.where(usable, after, distance_after)
         yaw_angle = wrap_angle(torch.atan2(aim[:, 1], aim[:, 0]) - new_heading)
+        clearance = None
+        if reward_cfg.clearance != 0:
+            clearance = clearance_from_sides(x1, y1, sides, width, height)
         terms = reward_terms(
             reward_cfg,
             reached=reached,
@@ -118,6 +128,7 @@ def make_step_functions(
             turning=turning,
             new_turn=new_turn,
             step_cells=step_cells,
+            obstacle_distance_cells=clearance,
         )
         terminated = (reached | ship_hit) if block_on_collision else reached | collided
         return {
@@ -129,7 +140,7 @@ def make_step_functions(
             "collided": collided,
             "terminated": terminated,
             "terms": terms,
-            "reward": torch.stack(list(terms.values()), dim=0).sum(0),
+            "reward": reward_sum(terms),
             "turn_direction": direction,
             "path_length_m": path_length_m + travelled_m,
             "turns": turns + new_turn.long(),
