@@ -129,21 +129,22 @@ def test_reward_terms_by_hand_shaped():
 
 
 @pytest.mark.parametrize(
-    ("start", "obstacles", "clear_cells"),
+    ("start", "obstacles", "clear_cells", "margin_cells"),
     [
-        ((50.0, 50.0), [(58.0, 40.0, 70.0, 60.0)], 3.0),  # the block 3 cells ahead of (55, 50)
-        ((50.0, 3.0), [], 3.0),  # the border 3 cells south of (55, 3)
-        ((50.0, 50.0), [(65.0, 40.0, 70.0, 60.0)], 10.0),  # 10 cells: beyond the margin
+        ((50.0, 50.0), [(58.0, 40.0, 70.0, 60.0)], 3.0, 5.0),  # the block 3 cells ahead of (55, 50)
+        ((50.0, 50.0), [(58.0, 40.0, 70.0, 60.0)], 3.0, 4.0),  # the same, a 4-cell margin
+        ((50.0, 3.0), [], 3.0, 5.0),  # the border 3 cells south of (55, 3)
+        ((50.0, 50.0), [(65.0, 40.0, 70.0, 60.0)], 10.0, 5.0),  # 10 cells: beyond the margin
     ],
 )
-def test_clearance_term_by_hand(start, obstacles, clear_cells):
+def test_clearance_term_by_hand(start, obstacles, clear_cells, margin_cells):
     """weight * max(0, 1 - d / margin) after a straight 5-cell step east, d by hand."""
-    cfg = RewardConfig(clearance=-1.5, clearance_margin_cells=5.0)
+    cfg = RewardConfig(clearance=-1.5, clearance_margin_cells=margin_cells)
     m = open_map(start=start, goal=(250.0, start[1]), obstacles=obstacles, heading_deg=0.0)
     out = step(USVEnv([m], EnvConfig(), cfg), steer=0.0)
     assert out["position"][0].tolist() == pytest.approx([55.0, start[1]], abs=1e-4)
     assert out["reward_terms", "collision"].item() == 0.0
-    want = -1.5 * max(0.0, 1 - clear_cells / 5.0)
+    want = -1.5 * max(0.0, 1 - clear_cells / margin_cells)
     assert out["reward_terms", "clearance"].item() == pytest.approx(want, abs=1e-5)
     terms = out["reward_terms"]
     total = sum(terms[term].item() for term in terms.keys())  # noqa: SIM118 (td iterates rows)
@@ -165,6 +166,10 @@ def test_reward_without_clearance_sums_as_before_it_existed():
     terms["clearance"] = torch.zeros(16)
     earlier = torch.stack([terms[t] for t in REWARD_TERMS if t != "clearance"], dim=0).sum(0)
     assert torch.equal(reward_sum(terms), earlier)
+    # the premise: a zero row among the stacked terms does change the bits on this data
+    zero_among = [terms[t] for t in REWARD_TERMS if t != "clearance"]
+    zero_among.insert(5, terms["clearance"])
+    assert not torch.equal(torch.stack(zero_among, dim=0).sum(0), earlier)
 
 
 @pytest.mark.parametrize(("steer", "turning"), [(-1.0, True), (0.34, True), (0.33, False)])

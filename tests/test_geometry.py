@@ -640,3 +640,12 @@ def test_clearance_by_hand():
     # east of x 4..6 by 1.5; off corner (6, 8) by (2, 2); inside; border x=0 at 1; only the border
     want = [1.5, math.hypot(2.0, 2.0), 0.0, 1.0, 7.0]
     assert got.tolist() == pytest.approx(want, abs=1e-6)
+
+
+def test_clearance_without_rectangles_and_outside_the_map():
+    """No rectangle rows at all: the border alone; a point past the border is at 0."""
+    sides = torch.zeros(4, 0, 3)
+    x = torch.tensor([2.0, 5.0, -1.0])
+    y = torch.tensor([5.0, 9.5, 5.0])
+    got = clearance_from_sides(x, y, sides, 10.0, 10.0)
+    assert got.tolist() == pytest.approx([2.0, 0.5, 0.0], abs=1e-6)

@@ -25,9 +25,10 @@ Each term is returned on its own so that logs can show what drove learning:
   step's turn direction is the raw key ``turn_direction``; the observation component of that
   name makes this term Markov for the agent.
 - ``clearance``: ``clearance * max(0, 1 - d / clearance_margin_cells)``, d the distance in
-  cells from the boat's position after the step to the nearest obstacle or the map's border:
-  0 from the margin out, the whole weight touching; a cost when negative (default 0: off).
-  Not in the paper: it asks for a margin where a touch is an accident, not a detour.
+  cells from the boat's position after the step to the nearest rectangle or the map's border
+  (target ships are not counted): 0 from the margin out, the whole weight touching; a cost when
+  negative (default 0: off). Not in the paper: it asks for a margin where a touch is an
+  accident, not a detour.
 
 With the paper's offsets of 0 the steering term is never below cos(30 deg) ~ 0.87, so a boat
 that circles earns about +0.9 a step; offsets of 1 make both angle terms penalties only.
@@ -125,9 +126,11 @@ def reward_terms(
         distance = cfg.distance * (distance_before - distance_after) / step_cells
     if cfg.clearance == 0:
         clearance = torch.zeros_like(distance_after)
+    elif obstacle_distance_cells is None:
+        raise ValueError("reward_terms: reward.clearance is set but no obstacle_distance_cells")
     else:
-        inside = (1 - obstacle_distance_cells / cfg.clearance_margin_cells).clamp_min(0)
-        clearance = cfg.clearance * inside.to(dtype)
+        intrusion = (1 - obstacle_distance_cells / cfg.clearance_margin_cells).clamp_min(0)
+        clearance = cfg.clearance * intrusion.to(dtype)
     return {
         "goal": cfg.goal * reached.to(dtype),
         "collision": cfg.collision * collided.to(dtype),
@@ -144,6 +147,7 @@ def reward_terms(
 def reward_sum(terms: dict[str, torch.Tensor]) -> torch.Tensor:
     """The reward [N]: the sum of the terms. The terms before ``clearance`` are stacked and summed
     as before it existed and ``clearance`` is added after, so that its default weight 0 leaves
-    every earlier run bitwise unchanged (a stacked sum's rounding depends on its length)."""
+    every earlier run bitwise unchanged (a stacked sum's rounding depends on the rows it holds:
+    a zero row among them changed the results of runs)."""
     earlier = [terms[term] for term in REWARD_TERMS if term != "clearance"]
     return torch.stack(earlier, dim=0).sum(0) + terms["clearance"]

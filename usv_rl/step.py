@@ -114,9 +114,9 @@ def make_step_functions(
                 distance_before = torch.where(usable, before, distance_before)
                 distance_after = torch.where(usable, after, distance_after)
         yaw_angle = wrap_angle(torch.atan2(aim[:, 1], aim[:, 0]) - new_heading)
-        clearance = None
-        if reward_cfg.clearance != 0:
-            clearance = clearance_from_sides(x1, y1, sides, width, height)
+        obstacle_distance_cells = None
+        if reward_cfg.clearance != 0:  # the rectangles and the border; target ships are not in it
+            obstacle_distance_cells = clearance_from_sides(x1, y1, sides, width, height)
         terms = reward_terms(
             reward_cfg,
             reached=reached,
@@ -128,7 +128,7 @@ def make_step_functions(
             turning=turning,
             new_turn=new_turn,
             step_cells=step_cells,
-            obstacle_distance_cells=clearance,
+            obstacle_distance_cells=obstacle_distance_cells,
         )
         terminated = (reached | ship_hit) if block_on_collision else reached | collided
         return {
