@@ -285,9 +285,9 @@ def accelerated(step: Callable, cfg: Any, device: torch.device) -> Callable:
     bfloat16 autocast on ``device`` when ``cfg.amp``; ``step`` itself when neither."""
     if cfg.compile:
         # Inductor draws its own random numbers unless told to draw eager's: with eager's the
-        # compiled step stays the eager one (DDPG's smoothness noise, TD3's target noise).
-        torch._inductor.config.fallback_random = True
-        step = torch.compile(step)
+        # compiled step stays the eager one (DDPG's smoothness noise, TD3's target noise). An
+        # option of this compile, not the process-wide inductor config.
+        step = torch.compile(step, options={"fallback_random": True})
     if not cfg.amp:
         return step
 
