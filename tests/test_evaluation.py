@@ -10,6 +10,7 @@ import pytest
 import torch
 
 from usv_rl import compose, make_env
+from usv_rl.errors import UsvConfigError
 from usv_rl.evaluation import (
     check_rank,
     episode_bounds_m,
@@ -43,6 +44,41 @@ def test_greedy_check_uses_offset_seed_not_the_final_evaluation_starts():
     ).values()
     assert confirmation == one_on
     assert confirmation["avg_reward"] not in (check["avg_reward"], final["avg_reward"])
+
+
+def test_checks_on_validation_maps_sail_the_held_out_set_of_another_seed():
+    # budget.check_maps: each check sails that many random maps of check_map_seed + draw, one
+    # episode each from the map's start, as the held-out set sails eval_map_seed's.
+    base = ["map=random", "map.pool_size=4", "budget.eval_episodes=3", "env.max_steps=40"]
+    cfg = compose([*base, "budget.check_maps=3", "budget.check_map_seed=777", "budget.eval_maps=0"])
+    check = greedy_check(cfg, straight_ahead, "straight")
+    confirmation = greedy_check(cfg, straight_ahead, "straight", draw=1)
+    held_out = {}
+    for seed in (777, 778):
+        as_test = compose([*base, "budget.eval_maps=3", f"budget.eval_map_seed={seed}"])
+        held_out[seed] = evaluate_policy_sets(as_test, straight_ahead, "straight")["held_out"]
+    assert check["map"] == confirmation["map"] == "validation"
+    assert check["episodes"] == 3
+    assert {**check, "map": "held_out"} == held_out[777]
+    assert {**confirmation, "map": "held_out"} == held_out[778]
+    assert check["avg_reward"] != confirmation["avg_reward"]  # a confirmation: other maps
+    training = greedy_check(compose(base), straight_ahead, "straight")
+    assert training["map"] == "random" and training["avg_reward"] != check["avg_reward"]
+
+
+@pytest.mark.parametrize(
+    ("overrides", "field"),
+    [
+        (["budget.check_map_seed=10000"], "budget.check_map_seed: 10000 is budget.eval_map_seed"),
+        (
+            ["map=random", "map.seed=5", "budget.check_map_seed=5"],
+            "budget.check_map_seed: 5 is map.seed",
+        ),
+    ],
+)
+def test_validation_maps_must_be_neither_training_nor_held_out_maps(overrides, field):
+    with pytest.raises(UsvConfigError, match=field):
+        compose(["budget.check_maps=2", *overrides])
 
 
 # ----------------------------------------------------------------------------------------------

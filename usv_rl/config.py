@@ -41,7 +41,7 @@ from usv_rl.devices import resolve_device
 from usv_rl.env import EnvConfig
 from usv_rl.errors import UsvConfigError
 from usv_rl.fields import as_schema, check_fields, ranged, user_error
-from usv_rl.map_config import MapConfig
+from usv_rl.map_config import MapConfig, MapSource
 from usv_rl.planners.sailing import PlannerConfig
 from usv_rl.report import PAPER_METHODS, Method
 from usv_rl.rewards import RewardConfig
@@ -72,6 +72,14 @@ class Config:
     def __post_init__(self) -> None:
         check_fields(self, "")
         resolve_device(self.device)
+        # a schema built on its own (Table4Config()) has no groups yet: MISSING, a string
+        pool = getattr(self.map, "source", None) == MapSource.random
+        seed = getattr(self.budget, "check_map_seed", None)
+        if pool and getattr(self.budget, "check_maps", 0) and seed == self.map.seed:
+            raise UsvConfigError(
+                f"budget.check_map_seed: {seed} is map.seed; the validation maps that"
+                " pick the policy must not be the maps it trains on"
+            )
 
 
 @dataclass

@@ -40,6 +40,7 @@ from usv_rl.traffic import TrafficConfig, open_water_map
 COUNTER_KEYS = ("path_length_m", "turns", "collisions", "success", "reached", "invalid_actions")
 SHIP_COUNTER_KEYS = ("separation_min", "domain_steps", "vessel_collisions")  # with traffic
 HELD_OUT = "held_out"  # the evaluation set of random maps no learner trained on
+VALIDATION = "validation"  # the greedy checks' random maps with budget.check_maps (neither)
 
 EVAL_KEYS = (
     "algorithm",
@@ -321,13 +322,9 @@ def evaluate_policy_sets(
     for index, (set_name, (maps, set_cfg)) in enumerate(evaluation_sets(cfg).items()):
         if training_map_only and index > 0:  # the training set comes first
             break
-        env = make_env(
-            set_cfg, batch_size=len(maps), maps=maps, seed=cfg.seed if seed is None else seed
-        )
-        per_boat = run_episodes(env, policy)
-        bounds_m = episode_bounds_m(maps, len(maps), cfg.map.clearance_cells)
-        records[set_name] = summarize(
-            per_boat, algorithm=algorithm, map_name=set_name, bounds_m=bounds_m, env=env
+        seed = cfg.seed if seed is None else seed
+        records[set_name], per_boat = sail_set(
+            cfg, set_cfg, maps, policy, algorithm, set_name, seed
         )
         if run_dir is not None:
             title = f"{algorithm} on {maps[0].name or set_name}"
@@ -342,6 +339,23 @@ def evaluate_policy_sets(
                 )
             save_png(fig, Path(run_dir) / picture_name(set_name, index))
     return records
+
+
+def sail_set(
+    cfg: Any,
+    set_cfg: Any,
+    maps: list[Map],
+    policy: Callable,
+    algorithm: str,
+    set_name: str,
+    seed: int,
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """One greedy episode per map, all at once under ``set_cfg``: the record and per-boat data."""
+    env = make_env(set_cfg, batch_size=len(maps), maps=maps, seed=seed)
+    per_boat = run_episodes(env, policy)
+    bounds_m = episode_bounds_m(maps, len(maps), cfg.map.clearance_cells)
+    record = summarize(per_boat, algorithm=algorithm, map_name=set_name, bounds_m=bounds_m, env=env)
+    return record, per_boat
 
 
 def picture_name(set_name: str, index: int) -> str:
@@ -361,7 +375,15 @@ def first_encounter(per_boat: dict[str, Any]) -> tuple[np.ndarray, np.ndarray, n
 def greedy_check(cfg: Any, policy: Callable, algorithm: str, draw: int = 0) -> dict[str, Any]:
     """A greedy check during training: the training map only, with jittered starts drawn from
     ``seed + budget.check_seed_offset + draw``, so that a check that stops training is never the
-    same set of episodes as the final evaluation (``draw`` > 0: a confirmation's new starts)."""
+    same set of episodes as the final evaluation (``draw`` > 0: a confirmation's new starts).
+
+    With ``budget.check_maps`` > 0, instead ``check_maps`` validation maps drawn from
+    ``budget.check_map_seed + draw``, one episode each from the map's start (set VALIDATION)."""
+    budget = cfg.budget
+    if budget.check_maps > 0:
+        maps = held_out_maps(cfg.map, budget.check_maps, budget.check_map_seed + draw)
+        plain = at_map_starts(cfg)
+        return sail_set(cfg, plain, maps, policy, algorithm, VALIDATION, cfg.seed)[0]
     (record,) = evaluate_policy_sets(
         cfg,
         policy,
