@@ -25,7 +25,7 @@ def main() -> None:
         late = [s for f, s in points if f >= FROM_FRAMES]
         name = path.name.removesuffix("_checks.txt")
         print(f"{name}: mean {sum(late) / len(late):.3f} over {len(late)} checks from {FROM_FRAMES}")
-        style = "-" if name.startswith("h512") else "--"
+        style = "-" if name.startswith("default") else "--"
         ax.plot([f for f, _ in points], [s for _, s in points], style, label=name, lw=1.2)
     ax.set_xlabel("training frames")
     ax.set_ylabel("collision-free success, 50 validation maps")
