@@ -13,6 +13,7 @@ from usv_rl import compose, make_env
 from usv_rl.errors import UsvConfigError
 from usv_rl.evaluation import (
     check_rank,
+    confirmation_map_seed,
     episode_bounds_m,
     evaluate_policy_sets,
     greedy_check,
@@ -47,23 +48,34 @@ def test_greedy_check_uses_offset_seed_not_the_final_evaluation_starts():
 
 
 def test_checks_on_validation_maps_sail_the_held_out_set_of_another_seed():
-    # budget.check_maps: each check sails that many random maps of check_map_seed + draw, one
-    # episode each from the map's start, as the held-out set sails eval_map_seed's.
+    # budget.check_maps: a check sails that many random maps of check_map_seed, one episode each
+    # from the map's start, as the held-out set sails eval_map_seed's; a confirmation the maps
+    # of a seed derived from check_map_seed and its draw; both on the checks' env seed.
     base = ["map=random", "map.pool_size=4", "budget.eval_episodes=3", "env.max_steps=40"]
-    cfg = compose([*base, "budget.check_maps=3", "budget.check_map_seed=777", "budget.eval_maps=0"])
+    cfg = compose([*base, "budget.check_maps=2", "budget.check_map_seed=777", "budget.eval_maps=0"])
     check = greedy_check(cfg, straight_ahead, "straight")
     confirmation = greedy_check(cfg, straight_ahead, "straight", draw=1)
+    derived = int(np.random.SeedSequence([777, 1]).generate_state(1)[0])
+    assert confirmation_map_seed(777, 0) == 777 and confirmation_map_seed(777, 1) == derived
+    offset = cfg.budget.check_seed_offset
     held_out = {}
-    for seed in (777, 778):
-        as_test = compose([*base, "budget.eval_maps=3", f"budget.eval_map_seed={seed}"])
-        held_out[seed] = evaluate_policy_sets(as_test, straight_ahead, "straight")["held_out"]
+    for seed, draw in ((777, 0), (derived, 1)):
+        as_test = compose([*base, "budget.eval_maps=2", f"budget.eval_map_seed={seed}"])
+        sets = evaluate_policy_sets(as_test, straight_ahead, "straight", seed=offset + draw)
+        held_out[draw] = sets["held_out"]
     assert check["map"] == confirmation["map"] == "validation"
-    assert check["episodes"] == 3
-    assert {**check, "map": "held_out"} == held_out[777]
-    assert {**confirmation, "map": "held_out"} == held_out[778]
+    assert check["episodes"] == 2  # check_maps, not eval_episodes
+    assert {**check, "map": "held_out"} == held_out[0]
+    assert {**confirmation, "map": "held_out"} == held_out[1]
     assert check["avg_reward"] != confirmation["avg_reward"]  # a confirmation: other maps
     training = greedy_check(compose(base), straight_ahead, "straight")
     assert training["map"] == "random" and training["avg_reward"] != check["avg_reward"]
+
+
+def test_confirmation_map_seeds_do_not_walk_onto_other_sets():
+    # check_map_seed + draw would reach eval_map_seed 10000 from 9999 at the first confirmation
+    seeds = {confirmation_map_seed(9999, draw) for draw in range(1, 200)}
+    assert len(seeds) == 199 and not seeds & {0, 9999, 10000, 20000}
 
 
 @pytest.mark.parametrize(
@@ -79,6 +91,17 @@ def test_checks_on_validation_maps_sail_the_held_out_set_of_another_seed():
 def test_validation_maps_must_be_neither_training_nor_held_out_maps(overrides, field):
     with pytest.raises(UsvConfigError, match=field):
         compose(["budget.check_maps=2", *overrides])
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        ["budget.check_map_seed=10000", "budget.eval_maps=0"],  # no held-out maps to collide with
+        ["map.seed=5", "budget.check_map_seed=5"],  # the paper map: no pool of map.seed
+    ],
+)
+def test_validation_seeds_that_collide_with_nothing_are_taken(overrides):
+    assert compose(["budget.check_maps=2", *overrides]).budget.check_maps == 2
 
 
 # ----------------------------------------------------------------------------------------------

@@ -218,3 +218,39 @@ def test_a_checked_run_evaluates_its_best_check_and_usv_evaluate_agrees(
         == 0
     )
     assert json.loads(again.read_text())["paper"] == eval_json["paper"]
+
+
+@pytest.mark.xdist_group("train")
+def test_a_run_with_validation_checks_sails_them_and_keeps_their_best(
+    tmp_path, monkeypatch, capsys
+):
+    # budget.check_maps through the real CLI: every check (and confirmation) is on validation
+    # maps, and the policy kept is the best of those checks.
+    sailed = []
+    check = evaluation.greedy_check
+
+    def recording(cfg, policy, algorithm, draw=0):
+        record = check(cfg, policy, algorithm, draw)
+        sailed.append((record["map"], record["episodes"], draw))
+        return record
+
+    monkeypatch.setattr(training, "greedy_check", recording)
+    run_dir = tmp_path / "run"
+    args = [
+        "budget=smoke",
+        "algo=ddpg_smoke",
+        "map=random",
+        "map.pool_size=2",
+        "env.max_steps=60",
+        "budget.eval_every=4",
+        "budget.check_maps=3",
+        "logger=none",
+        f"hydra.run.dir={run_dir}",
+    ]
+    assert run_in_process(monkeypatch, tmp_path, "train", *args) == 0
+    assert [s[:2] for s in sailed] == [("validation", 3), ("validation", 3)]
+    state = torch.load(run_dir / "checkpoint.pt", weights_only=False)
+    assert state["best"]["record"]["map"] == "validation"
+    assert state["best"]["frames"] in (1024, 2048)
+    checks = [line for line in capsys.readouterr().out.splitlines() if "greedy check at" in line]
+    assert len(checks) == 2

@@ -34,7 +34,7 @@ class BudgetConfig:
     # check_map_seed, one episode each from the map's start, never trained or tested on), so
     # that the kept policy is picked on maps it never saw; 0: the training map(s), jittered
     check_maps: int = ranged(0, ge=0)
-    check_map_seed: int = ranged(30_000, ge=0, le=2**32 - 1)  # a confirmation: + its draw
+    check_map_seed: int = ranged(30_000, ge=0, le=2**32 - 1)  # confirmations: seeds from it
     # a check that meets the target counts (and may stop training) only when the same policy
     # meets it again this many times, each time on starts no check has drawn (seed +
     # check_seed_offset + 1, + 2, ...): every check sails the same starts, so over dozens of
@@ -58,7 +58,7 @@ class BudgetConfig:
 
     def __post_init__(self) -> None:
         check_fields(self, "budget")
-        if self.check_maps and self.check_map_seed == self.eval_map_seed:
+        if self.check_maps and self.eval_maps and self.check_map_seed == self.eval_map_seed:
             raise UsvConfigError(
                 f"budget.check_map_seed: {self.check_map_seed} is budget.eval_map_seed; the"
                 " validation maps that pick the policy must not be the held-out maps that test it"

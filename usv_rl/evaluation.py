@@ -319,10 +319,10 @@ def evaluate_policy_sets(
 
     ``seed`` (default ``cfg.seed``) draws the jittered starts."""
     records = {}
+    seed = cfg.seed if seed is None else seed
     for index, (set_name, (maps, set_cfg)) in enumerate(evaluation_sets(cfg).items()):
         if training_map_only and index > 0:  # the training set comes first
             break
-        seed = cfg.seed if seed is None else seed
         records[set_name], per_boat = sail_set(
             cfg, set_cfg, maps, policy, algorithm, set_name, seed
         )
@@ -377,21 +377,33 @@ def greedy_check(cfg: Any, policy: Callable, algorithm: str, draw: int = 0) -> d
     ``seed + budget.check_seed_offset + draw``, so that a check that stops training is never the
     same set of episodes as the final evaluation (``draw`` > 0: a confirmation's new starts).
 
-    With ``budget.check_maps`` > 0, instead ``check_maps`` validation maps drawn from
-    ``budget.check_map_seed + draw``, one episode each from the map's start (set VALIDATION)."""
+    With ``budget.check_maps`` > 0, instead ``check_maps`` validation maps, one episode each
+    from the map's start (set VALIDATION): the maps of ``budget.check_map_seed``, and for a
+    confirmation those of :func:`confirmation_map_seed`."""
     budget = cfg.budget
+    env_seed = cfg.seed + budget.check_seed_offset + draw
     if budget.check_maps > 0:
-        maps = held_out_maps(cfg.map, budget.check_maps, budget.check_map_seed + draw)
+        seed = confirmation_map_seed(budget.check_map_seed, draw)
+        maps = held_out_maps(cfg.map, budget.check_maps, seed)
         plain = at_map_starts(cfg)
-        return sail_set(cfg, plain, maps, policy, algorithm, VALIDATION, cfg.seed)[0]
+        return sail_set(cfg, plain, maps, policy, algorithm, VALIDATION, env_seed)[0]
     (record,) = evaluate_policy_sets(
         cfg,
         policy,
         algorithm,
         training_map_only=True,
-        seed=cfg.seed + cfg.budget.check_seed_offset + draw,
+        seed=env_seed,
     ).values()
     return record
+
+
+def confirmation_map_seed(check_map_seed: int, draw: int) -> int:
+    """The seed of a check's validation maps: ``check_map_seed`` itself, and for confirmation
+    ``draw`` > 0 one derived from both (NumPy's ``SeedSequence``), so that no count of draws
+    walks onto the seed of the training pool or of the held-out maps."""
+    if draw == 0:
+        return check_map_seed
+    return int(np.random.SeedSequence([check_map_seed, draw]).generate_state(1)[0])
 
 
 def confirmations(

@@ -403,9 +403,10 @@ def log_iteration(
 
 
 def check_greedy(run: Run) -> bool:
-    """A greedy check on the training map: logged, printed, kept as ``run.best`` when it ranks
-    above the best so far (one that meets the target only once new starts confirm it); True
-    when it meets the target, confirmed, for the first time."""
+    """A greedy check (the training map, or validation maps with ``budget.check_maps``): logged,
+    printed, kept as ``run.best`` when it ranks above the best so far (one that meets the target
+    only once new starts or maps confirm it); True when it meets the target, confirmed, for the
+    first time."""
     frames, budget = run.counters["frames"], run.cfg.budget
     record = greedy_check(run.cfg, run.agent.greedy_policy, run.cfg.algo.name)
     run.checked_at_frames = frames
@@ -444,7 +445,8 @@ def confirm(run: Run, record: dict[str, Any]) -> tuple[dict[str, Any], bool]:
     records = confirmations(run.cfg, run.agent.greedy_policy, run.cfg.algo.name, draws_done)
     run.counters["confirmation_draws"] = draws_done + len(records)
     for confirmation in records:
-        run.bar.write(f"  confirmation on new starts: {record_line(confirmation)}")
+        where = "maps" if run.cfg.budget.check_maps else "starts"
+        run.bar.write(f"  confirmation on new {where}: {record_line(confirmation)}")
         run.log(numbers(confirmation, "confirmation/"), frames)
     confirmed = is_solved(records[-1], run.cfg.budget) if records else True
     run.log({"greedy/confirmed": float(confirmed)}, frames)

@@ -24,7 +24,9 @@ def main() -> None:
         points = [(int(f), float(s)) for f, s in LINE.findall(path.read_text())]
         late = [s for f, s in points if f >= FROM_FRAMES]
         name = path.name.removesuffix("_checks.txt")
-        print(f"{name}: mean {sum(late) / len(late):.3f} over {len(late)} checks from {FROM_FRAMES}")
+        print(
+            f"{name}: mean {sum(late) / len(late):.3f} over {len(late)} checks from {FROM_FRAMES}"
+        )
         style = "-" if name.startswith("default") else "--"
         ax.plot([f for f, _ in points], [s for _, s in points], style, label=name, lw=1.2)
     ax.set_xlabel("training frames")
