@@ -27,8 +27,9 @@ def main() -> None:
         print(
             f"{name}: mean {sum(late) / len(late):.3f} over {len(late)} checks from {FROM_FRAMES}"
         )
-        style = "-" if name.startswith("default") else "--"
-        ax.plot([f for f, _ in points], [s for _, s in points], style, label=name, lw=1.2)
+        style = "-" if name.startswith(("default", "combined")) else "--"
+        width = 2.0 if name.startswith("combined") else 1.0
+        ax.plot([f for f, _ in points], [s for _, s in points], style, label=name, lw=width)
     ax.set_xlabel("training frames")
     ax.set_ylabel("collision-free success, 50 validation maps")
     ax.set_ylim(0.5, 1.01)
