@@ -13,13 +13,13 @@ from usv_rl import compose, make_env
 from usv_rl.errors import UsvConfigError
 from usv_rl.evaluation import (
     check_rank,
-    confirmation_map_seed,
     episode_bounds_m,
     evaluate_policy_sets,
     greedy_check,
     is_solved,
     run_episodes,
     summarize,
+    validation_map_seed,
 )
 from usv_rl.maps import Map
 
@@ -56,7 +56,7 @@ def test_checks_on_validation_maps_sail_the_held_out_set_of_another_seed():
     check = greedy_check(cfg, straight_ahead, "straight")
     confirmation = greedy_check(cfg, straight_ahead, "straight", draw=1)
     derived = int(np.random.SeedSequence([777, 1]).generate_state(1)[0])
-    assert confirmation_map_seed(777, 0) == 777 and confirmation_map_seed(777, 1) == derived
+    assert validation_map_seed(777, 0) == 777 and validation_map_seed(777, 1) == derived
     offset = cfg.budget.check_seed_offset
     held_out = {}
     for seed, draw in ((777, 0), (derived, 1)):
@@ -72,9 +72,9 @@ def test_checks_on_validation_maps_sail_the_held_out_set_of_another_seed():
     assert training["map"] == "random" and training["avg_reward"] != check["avg_reward"]
 
 
-def test_confirmation_map_seeds_do_not_walk_onto_other_sets():
+def test_validation_map_seeds_do_not_walk_onto_other_sets():
     # check_map_seed + draw would reach eval_map_seed 10000 from 9999 at the first confirmation
-    seeds = {confirmation_map_seed(9999, draw) for draw in range(1, 200)}
+    seeds = {validation_map_seed(9999, draw) for draw in range(1, 200)}
     assert len(seeds) == 199 and not seeds & {0, 9999, 10000, 20000}
 
 

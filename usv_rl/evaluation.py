@@ -379,11 +379,11 @@ def greedy_check(cfg: Any, policy: Callable, algorithm: str, draw: int = 0) -> d
 
     With ``budget.check_maps`` > 0, instead ``check_maps`` validation maps, one episode each
     from the map's start (set VALIDATION): the maps of ``budget.check_map_seed``, and for a
-    confirmation those of :func:`confirmation_map_seed`."""
+    confirmation those of :func:`validation_map_seed`."""
     budget = cfg.budget
     env_seed = cfg.seed + budget.check_seed_offset + draw
     if budget.check_maps > 0:
-        seed = confirmation_map_seed(budget.check_map_seed, draw)
+        seed = validation_map_seed(budget.check_map_seed, draw)
         maps = held_out_maps(cfg.map, budget.check_maps, seed)
         plain = at_map_starts(cfg)
         return sail_set(cfg, plain, maps, policy, algorithm, VALIDATION, env_seed)[0]
@@ -397,7 +397,7 @@ def greedy_check(cfg: Any, policy: Callable, algorithm: str, draw: int = 0) -> d
     return record
 
 
-def confirmation_map_seed(check_map_seed: int, draw: int) -> int:
+def validation_map_seed(check_map_seed: int, draw: int) -> int:
     """The seed of a check's validation maps: ``check_map_seed`` itself, and for confirmation
     ``draw`` > 0 one derived from both (NumPy's ``SeedSequence``), so that no count of draws
     walks onto the seed of the training pool or of the held-out maps."""
