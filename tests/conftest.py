@@ -130,7 +130,7 @@ def sweep_store(tmp_path_factory: pytest.TempPathFactory) -> SweepStore:
 # Off-policy learners' hand checks (DDPG, TD3, SAC)
 # ----------------------------------------------------------------------------------------------
 
-OBS_DIM, ACT_DIM = 19, 2
+OBS_DIM, ACT_DIM = 20, 2  # the default observation: the paper's 19-D and the turn sign
 # A tiny off-policy config: small nets, 2 boats, short batches, a small one-step uniform buffer.
 SMALL_OFF_POLICY = dict(
     hidden_sizes=[16, 16],

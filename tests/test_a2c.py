@@ -17,7 +17,7 @@ from usv_rl.algos import a2c, common, make_agent
 from usv_rl.algos.a2c import A2CAgent, A2CConfig
 from usv_rl.errors import UsvConfigError
 
-OBS_DIM = 19
+OBS_DIM = 20  # the default observation: the paper's 19-D and the turn sign
 BOX = Bounded(low=-1.0, high=1.0, shape=(3, 2))  # batched like the env's: [N, 2]
 FIVE = Categorical(n=5, shape=(3,), dtype=torch.int64)  # discrete5: [N] indices
 
@@ -109,9 +109,9 @@ def test_construction_checks_name_the_field(field, value, match):
 def test_network_shapes_follow_the_action_spec():
     cfg = A2CConfig()
     weight_shapes = lambda net: [tuple(p.shape) for n, p in net.named_parameters() if "weight" in n]  # noqa: E731
-    assert weight_shapes(a2c.make_actor(cfg, OBS_DIM, BOX)) == [(256, 19), (256, 256), (4, 256)]
-    assert weight_shapes(a2c.make_actor(cfg, OBS_DIM, FIVE)) == [(256, 19), (256, 256), (5, 256)]
-    assert weight_shapes(a2c.make_critic(cfg, OBS_DIM)) == [(256, 19), (256, 256), (1, 256)]
+    assert weight_shapes(a2c.make_actor(cfg, OBS_DIM, BOX)) == [(256, 20), (256, 256), (4, 256)]
+    assert weight_shapes(a2c.make_actor(cfg, OBS_DIM, FIVE)) == [(256, 20), (256, 256), (5, 256)]
+    assert weight_shapes(a2c.make_critic(cfg, OBS_DIM)) == [(256, 20), (256, 256), (1, 256)]
     with pytest.raises(UsvConfigError, match="env.action_space"):
         a2c.make_actor(cfg, OBS_DIM, OneHot(n=5, shape=(3, 5)))
 

@@ -185,6 +185,8 @@ def check_cluttered_generalisation(cfg: DictConfig, default: DictConfig) -> None
     assert cfg.map.source == "random" and cfg.map.resample == "per_episode"
     assert default.budget.stop_when_solved and not cfg.budget.stop_when_solved
     assert (default.env.collision, cfg.env.collision) == ("block", "terminate")
+    assert "turn_direction" in default.env.observation
+    assert list(cfg.env.observation) == ["position", "yaw_to_goal", "ranges"]  # the paper's 19-D
     assert cfg.budget.eval_maps > 0 and cfg.budget.eval_map_seed != cfg.map.seed
     train = {m.obstacles for m in map_pool(cfg.map, 8, cfg.map.seed)}
     held_out = {m.obstacles for m in map_pool(cfg.map, 8, cfg.budget.eval_map_seed)}
@@ -219,10 +221,16 @@ def check_few_turns(cfg: DictConfig, default: DictConfig) -> None:
     assert cfg.reward.turn < 0 and cfg.reward.turn_start == 0.0
 
 
-def check_turn_aware(cfg: DictConfig, default: DictConfig) -> None:
-    assert default.reward.turn_start < 0 and "turn_direction" not in default.env.observation
-    assert cfg.reward == default.reward
-    assert list(cfg.env.observation) == [*default.env.observation, "turn_direction"]
+def check_paper_observation(cfg: DictConfig, default: DictConfig) -> None:
+    assert default.reward.turn_start < 0
+    assert list(default.env.observation) == ["position", "yaw_to_goal", "ranges", "turn_direction"]
+    difference = {
+        key
+        for key, value in leaves(as_plain(cfg)).items()
+        if leaves(as_plain(default))[key] != value
+    }
+    assert difference == {"env.observation"}
+    assert list(cfg.env.observation) == ["position", "yaw_to_goal", "ranges"]
 
 
 def check_exploring_starts(cfg: DictConfig, default: DictConfig) -> None:
@@ -260,7 +268,7 @@ def check_follow_route_reward(cfg: DictConfig, default: DictConfig) -> None:
 
 
 CLAIMS: dict[str, Callable[[DictConfig, DictConfig], None]] = {
-    "turn_aware": check_turn_aware,
+    "paper_observation": check_paper_observation,
     "few_turns": check_few_turns,
     "dynamic_disturbed": check_dynamic_disturbed,
     "cluttered_generalisation": check_cluttered_generalisation,

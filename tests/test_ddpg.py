@@ -100,8 +100,8 @@ def test_network_shapes_and_action_bounds():
     critic = ddpg.make_critic(cfg, OBS_DIM, ACT_DIM)
     actor_shapes = [tuple(p.shape) for n, p in actor.named_parameters() if n.endswith("weight")]
     critic_shapes = [tuple(p.shape) for n, p in critic.named_parameters() if n.endswith("weight")]
-    assert actor_shapes == [(256, 19), (256, 256), (2, 256)]
-    assert critic_shapes == [(256, 21), (256, 256), (1, 256)]  # 19 + 2 inputs
+    assert actor_shapes == [(256, 20), (256, 256), (2, 256)]
+    assert critic_shapes == [(256, 22), (256, 256), (1, 256)]  # 20 + 2 inputs
     td = actor(TensorDict({"observation": 100 * torch.randn(64, OBS_DIM)}, [64]))
     assert td["action"].shape == (64, 2) and td["action"].abs().max() <= 1.0
     assert critic(td)["state_action_value"].shape == (64, 1)

@@ -59,7 +59,7 @@ def step(env: USVEnv, steer: float, speed: float = 1.0):
 def test_specs_kinematic(batch):
     env = make_env(compose(), batch_size=batch)
     check_env_specs(env, seed=0)
-    assert env.observation_spec["observation"].shape == (batch, 19)
+    assert env.observation_spec["observation"].shape == (batch, 20)  # the paper's 19 + turn sign
 
 
 @pytest.mark.parametrize(
@@ -71,13 +71,16 @@ def test_specs_variants(overrides):
 
 
 def test_paper_observation_by_hand():
-    """x/W, y/H, alpha/pi and ranges/max_range for a known pose."""
-    cfg = compose()
+    """x/W, y/H, alpha/pi and ranges/max_range for a known pose; the default appends the
+    previous step's turn sign, 0 after a reset."""
+    cfg = compose(["+experiment=paper_observation"])
     m = open_map(start=(40.0, 80.0), goal=(40.0, 280.0), heading_deg=0.0)
     env = make_env(cfg, maps=[m])
     td = env.reset()
     obs = td["observation"][0]
     assert obs.shape == (19,)
+    default_obs = make_env(compose(), maps=[m]).reset()["observation"][0]
+    assert default_obs.tolist() == [*obs.tolist(), 0.0]
     assert obs[0].item() == pytest.approx(40 / 320)
     assert obs[1].item() == pytest.approx(80 / 320)
     # goal straight north, heading east: alpha = +90 deg -> 0.5
@@ -433,7 +436,7 @@ def test_gymnasium_adapter_passes_check_env():
     env = gymnasium.make("usv_rl/USV-v0", overrides=["map=paper"])
     check_env(env.unwrapped, skip_render_check=True)
     obs, info = env.reset(seed=0)
-    assert obs.shape == (19,)
+    assert obs.shape == (20,)
     obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
     assert set(info) >= {"path_length_m", "turns", "collisions", "success"}
 

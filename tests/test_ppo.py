@@ -11,7 +11,7 @@ from usv_rl.algos import a2c, ppo
 from usv_rl.algos.ppo import PPOConfig
 from usv_rl.errors import UsvConfigError
 
-OBS_DIM = 19
+OBS_DIM = 20  # the default observation: the paper's 19-D and the turn sign
 BOX = Bounded(low=-1.0, high=1.0, shape=(3, 2))
 
 

@@ -1,11 +1,12 @@
 """The batched USV environment: N boats, each on its own map, stepped with tensor ops only.
 
 The env keeps the state and writes raw keys (positions in cells, headings in radians, ranges in
-cells, counters); one step is the pure functions of :mod:`usv_rl.step`. The 19-D observation of
-the paper is built from the raw keys by :class:`usv_rl.transforms.USVObservation`, and
-:func:`make_env` wraps both, with TorchRL's step counter (truncation after ``max_steps``),
-init tracker and reward sum, into the env the learners and the evaluation use. One concept,
-the TorchRL env (state, specs, resets, the step's bookkeeping): about 400 lines.
+cells, counters); one step is the pure functions of :mod:`usv_rl.step`. The observation (the
+paper's 19-D and, by default, the previous step's turn sign) is built from the raw keys by
+:class:`usv_rl.transforms.USVObservation`, and :func:`make_env` wraps both, with TorchRL's step
+counter (truncation after ``max_steps``), init tracker and reward sum, into the env the learners
+and the evaluation use. One concept, the TorchRL env (state, specs, resets, the step's
+bookkeeping): about 400 lines.
 """
 
 from __future__ import annotations
@@ -127,12 +128,16 @@ class EnvConfig:
     start_clearance_cells: float = ranged(5.0, ge=0)
     compiled_sensor: bool = False  # torch.compile the ray caster (~3x faster, compiles per batch)
     compiled_step: bool = False  # torch.compile collision, goal, reward and sensing of each step
-    # The paper's 19-D observation; components: usv_rl.transforms.
+    # The paper's 19-D observation and the previous step's turn sign (20-D), on which the
+    # default reward's turn-start cost depends: without it that cost is not Markov for the agent
+    # (README, "The reward"); [position, yaw_to_goal, ranges] is the paper's 19-D
+    # (+experiment=paper_observation). Components: usv_rl.transforms.
     observation: list[ObservationComponent] = field(
         default_factory=lambda: [
             ObservationComponent.position,
             ObservationComponent.yaw_to_goal,
             ObservationComponent.ranges,
+            ObservationComponent.turn_direction,
         ]
     )
 

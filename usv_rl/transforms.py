@@ -1,7 +1,8 @@
 """TorchRL transforms that turn the env's raw keys into the agent's observation vector.
 
-The paper's 19-D observation (section 3.2.3) is the default layout
-``["position", "yaw_to_goal", "ranges"]``:
+The paper's 19-D observation (section 3.2.3) is the layout
+``["position", "yaw_to_goal", "ranges"]``; the default adds ``turn_direction`` (20-D), so that the
+default reward's turn-start cost depends only on what the agent observes:
 
 ===============  ====  ==============================================================
 component        size  value

@@ -2,13 +2,16 @@
 # Generalisation: train on random cluttered maps, a new one from the pool of 256 at every episode,
 # and evaluate on 50 held-out random maps drawn from another seed (never seen in training).
 # A touch ends the episode (env.collision=terminate): it costs the -5 and the goal reward too,
-# where under the paper's block the boat sailed on (README, "Generalisation").
+# where under the paper's block the boat sailed on (README, "Generalisation"). The observation is
+# the paper's 19-D: with the default's turn sign the boat bought fewer turns with longer paths
+# (README, "The turn sign in the default observation").
 #   usv-train +experiment=cluttered_generalisation
 defaults:
   - override /map: random
 
 env:
   collision: terminate
+  observation: [position, yaw_to_goal, ranges]
 
 budget:
   stop_when_solved: false  # train the whole budget, judged on the held-out maps

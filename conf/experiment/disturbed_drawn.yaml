@@ -1,9 +1,10 @@
 # @package _global_
 # The disturbed 3-DOF world with a new sea every episode: each boat's current (0-0.5 m/s, any
 # direction) and wind (0-8 m/s, from any direction) are drawn at each reset from the seeded env
-# generator, the waves of Table 3 as in dynamic_disturbed; the observation adds the boat's
-# velocities through the water (u, v, r) and its course-over-ground error, which is what a
-# policy needs to see the drift it has to hold its course against (23-D).
+# generator, the waves of Table 3 as in dynamic_disturbed; the observation is the paper's 19-D and
+# the boat's velocities through the water (u, v, r) and its course-over-ground error, which is
+# what a policy needs to see the drift it has to hold its course against (23-D; without the
+# default's turn sign, as its README figures were measured).
 #   usv-train +experiment=disturbed_drawn
 defaults:
   - dynamic_disturbed

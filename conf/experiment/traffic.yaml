@@ -2,7 +2,8 @@
 # Traffic: train among random encounters (head-on, overtaking, crossing from either side; 1 to 3
 # target ships per episode, drawn at every reset) on random cluttered maps, with speed control,
 # the per-beam speed of what each beam hit and the three ships of highest collision risk in
-# the observation. Held-out maps get their own random encounters.
+# the observation (beside the paper's 19-D; without the default's turn sign, as its README
+# figures were measured). Held-out maps get their own random encounters.
 #   usv-train +experiment=traffic
 defaults:
   - override /map: random

@@ -56,7 +56,7 @@ class OnPolicyConfig(common.ExecutionConfig):
     per batch, GAE (README, "Learners": how these defaults were found)."""
 
     name: str = "a2c"
-    # networks: actor 19 -> 256 -> 256 -> 2 x (loc, scale) or 5 logits; critic 19 -> 256 -> 256 -> 1
+    # networks: actor 20 -> 256 -> 256 -> 2 x (loc, scale) or 5 logits; critic 20 -> 256 -> 256 -> 1
     hidden_sizes: list[int] = ranged(factory=lambda: [256, 256], ge=1)
     activation: common.Activation = common.Activation.tanh
     init_scale: float = ranged(0.3, gt=0)  # policy std (before tanh) where the scale output is 0

@@ -62,7 +62,7 @@ class DDPGConfig(replay.OffPolicyConfig):
 def make_actor(
     cfg: replay.OffPolicyConfig, obs_dim: int, action_spec: TensorSpec
 ) -> TensorDictSequential:
-    """mu(s): ``observation`` -> MLP (19 -> 256 -> 256 -> 2) -> tanh onto the box -> ``action``."""
+    """mu(s): ``observation`` -> MLP (20 -> 256 -> 256 -> 2) -> tanh onto the box -> ``action``."""
     low, high = common.action_bounds(action_spec, "DDPG")
     net = common.mlp(cfg.hidden_sizes, cfg.activation, obs_dim, low.numel())
     return TensorDictSequential(

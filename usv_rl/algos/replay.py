@@ -79,7 +79,8 @@ class OffPolicyConfig(common.ExecutionConfig):
     """Networks, optimisation, replay and collection of an off-policy learner (``algo``)."""
 
     name: str = "ddpg"
-    # networks (section 3.2.3): 19 -> 256 -> 256 -> 2 actor, (19 + 2) -> 256 -> 256 -> 1 critic
+    # networks (section 3.2.3; the paper's 19 inputs, 20 by default): 20 -> 256 -> 256 -> 2 actor,
+    # (20 + 2) -> 256 -> 256 -> 1 critic
     hidden_sizes: list[int] = ranged(factory=lambda: [256, 256], ge=1)
     activation: common.Activation = (
         common.Activation.relu
