@@ -190,9 +190,8 @@ def test_turn_term_charges_turning_steps_only(steer, turning):
 
 def test_turn_start_term_charges_once_per_counted_turn():
     """Steering +30, +30, -30, 0, +6, +30 deg: turns start at steps 1, 3 and 6 only; the
-    observation's turn_direction reads the previous step's turning sign."""
-    observation = "env.observation=[position,yaw_to_goal,ranges,turn_direction]"
-    cfg = compose([observation, "reward.turn_start=-3.0"])
+    default observation's last component, turn_direction, reads the previous step's turning sign."""
+    cfg = compose(["reward.turn_start=-3.0"])
     m = open_map(start=(160.0, 160.0), goal=(300.0, 300.0), heading_deg=0.0)
     env = make_env(cfg, maps=[m])
     td = env.reset()

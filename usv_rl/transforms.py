@@ -11,15 +11,16 @@ position         2     x / W, y / H: the boat's position over the map size (cell
 yaw_to_goal      1     alpha / pi, alpha = beta - psi wrapped to (-pi, pi] (eqs. 16-18):
                        beta the bearing from the boat to the goal, psi the heading
 ranges           16    each beam's range / max_range, beam j at psi + 2 pi j / 16
+turn_direction   1     (default, not the paper's) the sign of the last step's heading
+                       change if it was a turning step, else 0: what the ``turn_start``
+                       reward term depends on
 ===============  ====  ==============================================================
 
 Config-only variants may add ``distance_to_goal`` (1: distance / map diagonal),
 ``heading`` (2: cos psi, sin psi), ``velocity`` (3: u, v over ``velocity_scale_mps``, r: the
 3-DOF model's velocities relative to the water; zero in the kinematic model), ``course_error``
 (1: (beta - chi) / pi wrapped, chi the course over ground: how far the drift sets the boat off
-the bearing to the goal; the heading's error in the kinematic model) and ``turn_direction``
-(1: the sign of the last step's heading change if it was a turning step, else 0; what the
-``turn_start`` reward term depends on).
+the bearing to the goal; the heading's error in the kinematic model).
 
 With target ships (``traffic.mode`` not ``none``) two more: ``beam_speed`` (n_rays: per beam,
 the speed along the beam of the ship it hit, positive moving away, over the own ship's full
