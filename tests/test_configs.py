@@ -50,6 +50,12 @@ def leaves(node: Any, prefix: str = "") -> dict[str, Any]:
     return found
 
 
+def changed(cfg: DictConfig, base: DictConfig) -> dict[str, Any]:
+    """The dotted keys whose value in cfg differs from base's, with cfg's values."""
+    mine, theirs = leaves(as_plain(cfg)), leaves(as_plain(base))
+    return {key: value for key, value in mine.items() if theirs[key] != value}
+
+
 def raw(path: Path) -> tuple[list, dict]:
     """A YAML option's defaults list and body."""
     data = yaml.safe_load(path.read_text()) or {}
@@ -168,12 +174,7 @@ def test_experiment_folder_is_not_empty_and_every_file_is_global():
 def check_dynamic_disturbed(cfg: DictConfig, default: DictConfig) -> None:
     calm = compose(["env=fossen3dof"])
     assert not calm.env.fossen.disturbances
-    difference = {
-        key: value
-        for key, value in leaves(as_plain(cfg)).items()
-        if leaves(as_plain(calm))[key] != value
-    }
-    assert difference == {"env.fossen.disturbances": True}
+    assert changed(cfg, calm) == {"env.fossen.disturbances": True}
     fossen = cfg.env.fossen
     assert fossen.wave and fossen.current and fossen.wind
     assert (fossen.current_speed_mps, fossen.current_toward_deg) == (0.5, 180.0)  # east -> west
@@ -224,23 +225,13 @@ def check_few_turns(cfg: DictConfig, default: DictConfig) -> None:
 def check_paper_observation(cfg: DictConfig, default: DictConfig) -> None:
     assert default.reward.turn_start < 0
     assert list(default.env.observation) == ["position", "yaw_to_goal", "ranges", "turn_direction"]
-    difference = {
-        key
-        for key, value in leaves(as_plain(cfg)).items()
-        if leaves(as_plain(default))[key] != value
-    }
-    assert difference == {"env.observation"}
+    assert set(changed(cfg, default)) == {"env.observation"}
     assert list(cfg.env.observation) == ["position", "yaw_to_goal", "ranges"]
 
 
 def check_exploring_starts(cfg: DictConfig, default: DictConfig) -> None:
     assert (default.env.start_anywhere_fraction, cfg.env.start_anywhere_fraction) == (0.0, 0.5)
-    difference = {
-        key
-        for key, value in leaves(as_plain(cfg)).items()
-        if leaves(as_plain(default))[key] != value
-    }
-    assert difference == {"env.start_anywhere_fraction"}
+    assert set(changed(cfg, default)) == {"env.start_anywhere_fraction"}
 
 
 def check_shortest_route_reward(cfg: DictConfig, default: DictConfig) -> None:
@@ -248,22 +239,12 @@ def check_shortest_route_reward(cfg: DictConfig, default: DictConfig) -> None:
         "straight_line",
         "shortest_route",
     )
-    difference = {
-        key
-        for key, value in leaves(as_plain(cfg)).items()
-        if leaves(as_plain(default))[key] != value
-    }
-    assert difference == {"reward.distance_measure"}
+    assert set(changed(cfg, default)) == {"reward.distance_measure"}
 
 
 def check_follow_route_reward(cfg: DictConfig, default: DictConfig) -> None:
     assert (default.reward.yaw_reference, cfg.reward.yaw_reference) == ("goal", "route")
-    difference = {
-        key
-        for key, value in leaves(as_plain(cfg)).items()
-        if leaves(as_plain(default))[key] != value
-    }
-    assert difference == {"reward.distance_measure", "reward.yaw_reference"}
+    assert set(changed(cfg, default)) == {"reward.distance_measure", "reward.yaw_reference"}
     assert cfg.reward.distance_measure == "shortest_route"
 
 

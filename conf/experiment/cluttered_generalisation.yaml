@@ -7,11 +7,11 @@
 # (README, "The turn sign in the default observation").
 #   usv-train +experiment=cluttered_generalisation
 defaults:
+  - paper_observation
   - override /map: random
 
 env:
   collision: terminate
-  observation: [position, yaw_to_goal, ranges]
 
 budget:
   stop_when_solved: false  # train the whole budget, judged on the held-out maps
