@@ -1,0 +1,264 @@
+"""How trained agents fail on held-out maps: per checkpoint, each held-out episode's outcome and,
+where the boat touched an obstacle, what it was doing in the steps before the first touch.
+
+    python benchmarks/bench_held_out_trace.py CHECKPOINT [CHECKPOINT ...] [--sign actual|zero]
+
+Each checkpoint sails its own final evaluation's held-out set (``budget.eval_maps`` random maps
+of ``budget.eval_map_seed``, one greedy episode from each map's start, the best check's policy;
+``--training-map``: its training map(s) instead, one episode from each start, no jitter).
+An episode is a success (the goal, no touch), a touch (collisions > 0), or a stall (neither: it
+circled or timed out). For a touch: how many of the ``--lookback`` steps before the first one
+were turning steps (|dpsi| >= ``env.turn_threshold_deg``), and the nearest obstacle that the
+three forward beams (ahead and the two beside it) saw at the first of those steps, in cells.
+For every episode: the share of its steps that turn and of those that steer just below the
+turn threshold, and the share of its positions within ``--edge-cells`` of the map's border.
+
+``--sign zero`` feeds the policy 0 for the turn-sign component (``turn_direction``) of its
+observation at every step, whatever the boat did: the agent then always reads "the last step
+did not turn", so every turn looks like a charged turn start. Agents without the component are
+sailed as they are.
+
+Prints one line per checkpoint and writes outputs/benchmarks/held_out_trace.json and one picture
+per checkpoint beside it (``held-out_paths_<n>_<run folder>.png``: every map sailed, the first
+touch of each episode marked).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from matplotlib.figure import Figure
+from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
+
+from usv_rl.algos import make_agent, restore_evaluated_policy
+from usv_rl.checkpoint import load_checkpoint
+from usv_rl.config import exit_with, with_overrides
+from usv_rl.env import at_map_starts, make_env
+from usv_rl.errors import UsvConfigError
+from usv_rl.evaluation import held_out_maps
+from usv_rl.map_config import map_pool
+from usv_rl.plots import plot_paths, save_png
+from usv_rl.tracking import provenance
+from usv_rl.transforms import observation_size
+
+FORWARD_BEAMS = [-1, 0, 1]  # beam j at heading + 2 pi j / n_rays: ahead and the two beside it
+
+
+def sign_column(cfg: Any) -> int | None:
+    """The observation column of ``turn_direction``, None where the agent does not see it."""
+    column = 0
+    for name in cfg.env.observation:
+        if name == "turn_direction":
+            return column
+        column += observation_size([name], cfg.env.n_rays, cfg.traffic.nearest_ships)
+    return None
+
+
+def sail(cfg: Any, agent: Any, maps: list, sign: str) -> dict[str, np.ndarray]:
+    """One greedy episode per map; per-step heading, forward range, turn sign and touches."""
+    env = make_env(at_map_starts(cfg), batch_size=len(maps), maps=maps, seed=cfg.seed)
+    column = sign_column(cfg) if sign == "zero" else None
+    n, max_steps = len(maps), int(cfg.env.max_steps)
+    logs: dict[str, list[torch.Tensor]] = {k: [] for k in ("position", "heading", "forward")}
+    touches, reached, finished = [], torch.zeros(n, dtype=torch.bool), torch.zeros(n, dtype=bool)
+    steps = torch.zeros(n, dtype=torch.int64)
+    turns = torch.zeros(n, dtype=torch.int64)
+    with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+        td = env.reset()
+        logs["position"].append(td["position"].clone())
+        logs["heading"].append(td["heading"].clone())
+        for _ in range(max_steps):
+            logs["forward"].append(td["ranges"][:, FORWARD_BEAMS].min(-1).values)
+            if column is not None:
+                td["observation"][:, column] = 0.0
+            full = env.step(agent.greedy_policy(td))
+            nxt = full["next"]
+            active = ~finished
+            logs["position"].append(nxt["position"].clone())
+            logs["heading"].append(nxt["heading"].clone())
+            touches.append(nxt["collisions"].clone())
+            reached = torch.where(active, nxt["reached"], reached)
+            turns = torch.where(active, nxt["turns"], turns)
+            steps = torch.where(active, nxt["step_count"].reshape(n), steps)
+            finished |= nxt["done"].reshape(n)
+            if bool(finished.all()):
+                break
+            td = step_mdp(full)
+    heading = torch.stack(logs["heading"])
+    change = torch.remainder(heading.diff(dim=0) + math.pi, 2 * math.pi) - math.pi
+    return {
+        "position": torch.stack(logs["position"]).numpy(),  # [T + 1, N, 2]
+        "heading_change_deg": torch.rad2deg(change).abs().numpy(),  # [T, N]: |dpsi| of step t
+        "forward_cells": torch.stack(logs["forward"]).numpy(),  # [T, N]: before step t
+        "collisions": torch.stack(touches).numpy(),  # [T, N]: the count after step t
+        "reached": reached.numpy(),
+        "turns": turns.numpy(),
+        "steps": steps.numpy(),
+    }
+
+
+def episodes(
+    sailed: dict[str, np.ndarray],
+    lookback: int,
+    threshold_deg: float,
+    map_size: tuple[float, float],
+    edge_cells: float,
+) -> list[dict]:
+    """Each episode's outcome, steering (the share of its steps that turn, |dpsi| >=
+    ``threshold_deg``, and that steer just below it, in [threshold / 2, threshold)) and the share
+    of its positions within ``edge_cells`` of the map's border; for a touch its first step and
+    what preceded it."""
+    width, height = map_size
+    rows = []
+    for i in range(len(sailed["steps"])):
+        steps = int(sailed["steps"][i])
+        touched = sailed["collisions"][:steps, i] > 0
+        change = sailed["heading_change_deg"][:steps, i]
+        turning = change >= threshold_deg
+        x, y = sailed["position"][: steps + 1, i].T
+        to_border = np.minimum.reduce([x, y, width - x, height - y])
+        row: dict[str, Any] = {
+            "map": i,
+            "steps": steps,
+            "turns": int(sailed["turns"][i]),
+            "turning_share": float(turning.mean()),
+            "near_threshold_share": float(((change >= threshold_deg / 2) & ~turning).mean()),
+            "edge_share": float((to_border < edge_cells).mean()),
+        }
+        if touched.any():
+            first = int(np.argmax(touched))  # step index of the first touch
+            before = slice(max(0, first - lookback), first)
+            row.update(
+                outcome="touch",
+                first_touch_step=first,
+                turning_steps_before=int(turning[before].sum()),
+                forward_cells_before=float(sailed["forward_cells"][max(0, first - lookback), i]),
+            )
+        elif sailed["reached"][i]:
+            track = sailed["position"][: steps + 1, i]
+            length_cells = float(np.linalg.norm(np.diff(track, axis=0), axis=1).sum())
+            row.update(outcome="success", path_cells=length_cells)
+        else:
+            row.update(outcome="stall")
+        rows.append(row)
+    return rows
+
+
+def summary(rows: list[dict], lookback: int) -> dict[str, Any]:
+    """Counts of each outcome, and of the touches those with no turn in the lookback."""
+    touches = [r for r in rows if r["outcome"] == "touch"]
+    straight = [r for r in touches if r["turning_steps_before"] == 0]
+    successes = [r for r in rows if r["outcome"] == "success"]
+    return {
+        "episodes": len(rows),
+        "success": len(successes),
+        "touch": len(touches),
+        "stall": sum(r["outcome"] == "stall" for r in rows),
+        f"touch_without_a_turn_in_{lookback}_steps": len(straight),
+        "turning_share": float(np.mean([r["turning_share"] for r in rows])),
+        "near_threshold_share": float(np.mean([r["near_threshold_share"] for r in rows])),
+        "edge_share": float(np.mean([r["edge_share"] for r in rows])),
+        "mean_turns_of_successes": float(np.mean([r["turns"] for r in successes]))
+        if successes
+        else None,
+        "mean_forward_cells_before_touch": float(
+            np.mean([r["forward_cells_before"] for r in touches])
+        )
+        if touches
+        else None,
+    }
+
+
+def picture(maps: list, sailed: dict[str, np.ndarray], rows: list[dict], title: str) -> Figure:
+    """Every held-out map with the boat's path; the first touch of each episode as a red x."""
+    cols = min(5, len(maps))
+    fig = Figure(figsize=(3 * cols, 3 * math.ceil(len(maps) / cols)))
+    axes = fig.subplots(math.ceil(len(maps) / cols), cols, squeeze=False).ravel()
+    for ax, m, row in zip(axes, maps, rows, strict=False):
+        track = sailed["position"][: row["steps"] + 1, row["map"]]
+        plot_paths(m, {row["outcome"]: track}, ax=ax, title=f"map {row['map']}: {row['outcome']}")
+        if row["outcome"] == "touch":
+            x, y = sailed["position"][row["first_touch_step"] + 1, row["map"]]
+            ax.plot(x, y, "x", color="red", ms=12, mew=3)
+        ax.legend().remove()
+        ax.set_xlabel("")
+        ax.set_ylabel("")
+    for ax in axes[len(maps) :]:
+        ax.set_visible(False)
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("checkpoints", nargs="+")
+    parser.add_argument("--sign", choices=("actual", "zero"), default="actual")
+    parser.add_argument("--lookback", type=int, default=3, help="steps before a first touch")
+    parser.add_argument(
+        "--training-map", action="store_true", help="sail the training map(s) instead"
+    )
+    parser.add_argument("--edge-cells", type=float, default=20.0, help="near the border")
+    parser.add_argument("--out", default="outputs/benchmarks/held_out_trace.json")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+
+    try:
+        states = [load_checkpoint(path) for path in args.checkpoints]
+    except UsvConfigError as err:
+        exit_with(err)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    results = []
+    print(
+        "| checkpoint | seed | observation | sign | success | touch | stall | turns (successes)"
+        " | near-threshold steps | near the border |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for n, (path, state) in enumerate(zip(args.checkpoints, states, strict=True)):
+        cfg = with_overrides(state["config"], [], "evaluate")
+        if args.training_map:
+            maps = map_pool(cfg.map, cfg.map.pool_size, cfg.map.seed)
+        else:
+            maps = held_out_maps(cfg.map, cfg.budget.eval_maps, cfg.budget.eval_map_seed)
+        agent = make_agent(cfg.algo, make_env(cfg, batch_size=cfg.algo.num_envs))
+        policy_frames = restore_evaluated_policy(agent, state, path, cfg.budget.keep_best)
+        sailed = sail(cfg, agent, maps, args.sign)
+        rows = episodes(
+            sailed, args.lookback, cfg.env.turn_threshold_deg, maps[0].size, args.edge_cells
+        )
+        totals = summary(rows, args.lookback)
+        record = {
+            "checkpoint": str(path),
+            "observation": list(cfg.env.observation),
+            "maps": "training" if args.training_map else "held-out",
+            "sign": args.sign if sign_column(cfg) is not None else "not seen",
+            "seed": int(cfg.seed),
+            "policy_at_frames": policy_frames,
+            **totals,
+            "episodes_detail": rows,
+        }
+        results.append(record)
+        name = f"{record['maps']}_paths_{n}_{Path(path).parent.name}.png"
+        title = f"{path}: sign {record['sign']}"
+        save_png(picture(maps, sailed, rows, title), out.with_name(name))
+        turns = totals["mean_turns_of_successes"]
+        width = observation_size(cfg.env.observation, cfg.env.n_rays, cfg.traffic.nearest_ships)
+        print(
+            f"| {path} | {record['seed']} | {width}-D"
+            f" | {record['sign']} | {totals['success']}/{totals['episodes']} | {totals['touch']}"
+            f" | {totals['stall']} | {'-' if turns is None else f'{turns:.2f}'}"
+            f" | {totals['near_threshold_share']:.2f} | {totals['edge_share']:.2f} |"
+        )
+    out.write_text(json.dumps({"args": vars(args), **provenance(), "results": results}, indent=1))
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main()
