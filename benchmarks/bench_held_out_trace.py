@@ -8,19 +8,21 @@ of ``budget.eval_map_seed``, one greedy episode from each map's start, the best 
 ``--training-map``: its training map(s) instead, one episode from each start, no jitter).
 An episode is a success (the goal, no touch), a touch (collisions > 0), or a stall (neither: it
 circled or timed out). For a touch: how many of the ``--lookback`` steps before the first one
-were turning steps (|dpsi| >= ``env.turn_threshold_deg``), and the nearest obstacle that the
-three forward beams (ahead and the two beside it) saw at the first of those steps, in cells.
-For every episode: the share of its steps that turn and of those that steer just below the
-turn threshold, and the share of its positions within ``--edge-cells`` of the map's border.
+were turning steps (the env's own: |dpsi| >= ``env.turn_threshold_deg``), and the nearest
+obstacle that the three forward beams (ahead and the two beside it) saw at the first of those
+steps, in cells. For every episode: the share of its steps that turn, of those that do not
+turn but steer by at least ``--near-deg`` (5 deg: just below the default 10-deg threshold), and
+of its positions within ``--edge-cells`` of the map's border; a checkpoint's figures are the
+means of its episodes'.
 
 ``--sign zero`` feeds the policy 0 for the turn-sign component (``turn_direction``) of its
 observation at every step, whatever the boat did: the agent then always reads "the last step
 did not turn", so every turn looks like a charged turn start. Agents without the component are
 sailed as they are.
 
-Prints one line per checkpoint and writes outputs/benchmarks/held_out_trace.json and one picture
-per checkpoint beside it (``held-out_paths_<n>_<run folder>.png``: every map sailed, the first
-touch of each episode marked).
+Prints a table, one row per checkpoint, and writes outputs/benchmarks/held_out_trace.json and
+one picture per checkpoint beside it (``<held-out|training>_sign-<sign>_<n>_<run folder>.png``:
+every map sailed, the first touch of each episode marked).
 """
 
 from __future__ import annotations
@@ -43,6 +45,7 @@ from usv_rl.env import at_map_starts, make_env
 from usv_rl.errors import UsvConfigError
 from usv_rl.evaluation import held_out_maps
 from usv_rl.map_config import map_pool
+from usv_rl.maps import Map
 from usv_rl.plots import plot_paths, save_png
 from usv_rl.tracking import provenance
 from usv_rl.transforms import observation_size
@@ -60,13 +63,15 @@ def sign_column(cfg: Any) -> int | None:
     return None
 
 
-def sail(cfg: Any, agent: Any, maps: list, sign: str) -> dict[str, np.ndarray]:
+def sail(cfg: Any, agent: Any, maps: list[Map], sign: str) -> dict[str, np.ndarray]:
     """One greedy episode per map; per-step heading, forward range, turn sign and touches."""
     env = make_env(at_map_starts(cfg), batch_size=len(maps), maps=maps, seed=cfg.seed)
     column = sign_column(cfg) if sign == "zero" else None
     n, max_steps = len(maps), int(cfg.env.max_steps)
-    logs: dict[str, list[torch.Tensor]] = {k: [] for k in ("position", "heading", "forward")}
-    touches, reached, finished = [], torch.zeros(n, dtype=torch.bool), torch.zeros(n, dtype=bool)
+    logs: dict[str, list[torch.Tensor]] = {
+        k: [] for k in ("position", "heading", "forward", "turning", "collisions")
+    }
+    reached, finished = torch.zeros(n, dtype=torch.bool), torch.zeros(n, dtype=torch.bool)
     steps = torch.zeros(n, dtype=torch.int64)
     turns = torch.zeros(n, dtype=torch.int64)
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
@@ -82,7 +87,8 @@ def sail(cfg: Any, agent: Any, maps: list, sign: str) -> dict[str, np.ndarray]:
             active = ~finished
             logs["position"].append(nxt["position"].clone())
             logs["heading"].append(nxt["heading"].clone())
-            touches.append(nxt["collisions"].clone())
+            logs["turning"].append(nxt["turn_direction"] != 0)  # the env's own turning step
+            logs["collisions"].append(nxt["collisions"].clone())
             reached = torch.where(active, nxt["reached"], reached)
             turns = torch.where(active, nxt["turns"], turns)
             steps = torch.where(active, nxt["step_count"].reshape(n), steps)
@@ -95,8 +101,9 @@ def sail(cfg: Any, agent: Any, maps: list, sign: str) -> dict[str, np.ndarray]:
     return {
         "position": torch.stack(logs["position"]).numpy(),  # [T + 1, N, 2]
         "heading_change_deg": torch.rad2deg(change).abs().numpy(),  # [T, N]: |dpsi| of step t
+        "turning": torch.stack(logs["turning"]).numpy(),  # [T, N]: step t turned (the env's)
         "forward_cells": torch.stack(logs["forward"]).numpy(),  # [T, N]: before step t
-        "collisions": torch.stack(touches).numpy(),  # [T, N]: the count after step t
+        "collisions": torch.stack(logs["collisions"]).numpy(),  # [T, N]: the count after step t
         "reached": reached.numpy(),
         "turns": turns.numpy(),
         "steps": steps.numpy(),
@@ -106,21 +113,18 @@ def sail(cfg: Any, agent: Any, maps: list, sign: str) -> dict[str, np.ndarray]:
 def episodes(
     sailed: dict[str, np.ndarray],
     lookback: int,
-    threshold_deg: float,
+    near_deg: float,
     map_size: tuple[float, float],
     edge_cells: float,
-) -> list[dict]:
-    """Each episode's outcome, steering (the share of its steps that turn, |dpsi| >=
-    ``threshold_deg``, and that steer just below it, in [threshold / 2, threshold)) and the share
-    of its positions within ``edge_cells`` of the map's border; for a touch its first step and
-    what preceded it."""
+) -> list[dict[str, Any]]:
+    """Each episode's outcome, steering and time by the border (module docstring)."""
     width, height = map_size
     rows = []
     for i in range(len(sailed["steps"])):
         steps = int(sailed["steps"][i])
         touched = sailed["collisions"][:steps, i] > 0
         change = sailed["heading_change_deg"][:steps, i]
-        turning = change >= threshold_deg
+        turning = sailed["turning"][:steps, i]
         x, y = sailed["position"][: steps + 1, i].T
         to_border = np.minimum.reduce([x, y, width - x, height - y])
         row: dict[str, Any] = {
@@ -128,7 +132,7 @@ def episodes(
             "steps": steps,
             "turns": int(sailed["turns"][i]),
             "turning_share": float(turning.mean()),
-            "near_threshold_share": float(((change >= threshold_deg / 2) & ~turning).mean()),
+            "near_threshold_share": float(((change >= near_deg) & ~turning).mean()),
             "edge_share": float((to_border < edge_cells).mean()),
         }
         if touched.any():
@@ -150,7 +154,7 @@ def episodes(
     return rows
 
 
-def summary(rows: list[dict], lookback: int) -> dict[str, Any]:
+def summary(rows: list[dict[str, Any]], lookback: int) -> dict[str, Any]:
     """Counts of each outcome, and of the touches those with no turn in the lookback."""
     touches = [r for r in rows if r["outcome"] == "touch"]
     straight = [r for r in touches if r["turning_steps_before"] == 0]
@@ -175,8 +179,10 @@ def summary(rows: list[dict], lookback: int) -> dict[str, Any]:
     }
 
 
-def picture(maps: list, sailed: dict[str, np.ndarray], rows: list[dict], title: str) -> Figure:
-    """Every held-out map with the boat's path; the first touch of each episode as a red x."""
+def picture(
+    maps: list[Map], sailed: dict[str, np.ndarray], rows: list[dict[str, Any]], title: str
+) -> Figure:
+    """Every map sailed with the boat's path; the first touch of each episode as a red x."""
     cols = min(5, len(maps))
     fig = Figure(figsize=(3 * cols, 3 * math.ceil(len(maps) / cols)))
     axes = fig.subplots(math.ceil(len(maps) / cols), cols, squeeze=False).ravel()
@@ -196,23 +202,56 @@ def picture(maps: list, sailed: dict[str, np.ndarray], rows: list[dict], title: 
     return fig
 
 
+def trace(path: str, state: dict[str, Any], args: argparse.Namespace) -> tuple[dict, Figure]:
+    """One checkpoint's record (every episode in ``episodes_detail``) and its picture."""
+    cfg = with_overrides(state["config"], [], "evaluate")
+    if args.training_map:
+        maps = map_pool(cfg.map, cfg.map.pool_size, cfg.map.seed)
+    else:
+        maps = held_out_maps(cfg.map, cfg.budget.eval_maps, cfg.budget.eval_map_seed)
+    agent = make_agent(cfg.algo, make_env(cfg, batch_size=cfg.algo.num_envs))
+    policy_frames = restore_evaluated_policy(agent, state, path, cfg.budget.keep_best)
+    sailed = sail(cfg, agent, maps, args.sign)
+    rows = episodes(sailed, args.lookback, args.near_deg, maps[0].size, args.edge_cells)
+    record = {
+        "checkpoint": str(path),
+        "observation": list(cfg.env.observation),
+        "observation_size": observation_size(
+            cfg.env.observation, cfg.env.n_rays, cfg.traffic.nearest_ships
+        ),
+        "maps": "training" if args.training_map else "held-out",
+        "sign": args.sign if sign_column(cfg) is not None else "not seen",
+        "seed": int(cfg.seed),
+        "policy_at_frames": policy_frames,
+        **summary(rows, args.lookback),
+        "episodes_detail": rows,
+    }
+    return record, picture(maps, sailed, rows, f"{path}: sign {record['sign']}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("checkpoints", nargs="+")
     parser.add_argument("--sign", choices=("actual", "zero"), default="actual")
-    parser.add_argument("--lookback", type=int, default=3, help="steps before a first touch")
     parser.add_argument(
         "--training-map", action="store_true", help="sail the training map(s) instead"
     )
+    parser.add_argument("--lookback", type=int, default=3, help="steps before a first touch")
+    parser.add_argument(
+        "--near-deg", type=float, default=5.0, help="|dpsi| from which a non-turning step counts"
+    )
     parser.add_argument("--edge-cells", type=float, default=20.0, help="near the border")
+    parser.add_argument("--threads", type=int, default=1, help="torch threads")
     parser.add_argument("--out", default="outputs/benchmarks/held_out_trace.json")
     args = parser.parse_args()
-    torch.set_num_threads(1)
+    for name in ("lookback", "near_deg", "edge_cells", "threads"):
+        if getattr(args, name) < (1 if name == "threads" else 0):
+            limit = "at least 1" if name == "threads" else ">= 0"
+            exit_with(
+                UsvConfigError(f"--{name.replace('_', '-')}: {getattr(args, name)} must be {limit}")
+            )
+    torch.set_num_threads(args.threads)
 
-    try:
-        states = [load_checkpoint(path) for path in args.checkpoints]
-    except UsvConfigError as err:
-        exit_with(err)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     results = []
@@ -221,41 +260,22 @@ def main() -> None:
         " | near-threshold steps | near the border |"
     )
     print("|---|---|---|---|---|---|---|---|---|---|")
-    for n, (path, state) in enumerate(zip(args.checkpoints, states, strict=True)):
-        cfg = with_overrides(state["config"], [], "evaluate")
-        if args.training_map:
-            maps = map_pool(cfg.map, cfg.map.pool_size, cfg.map.seed)
-        else:
-            maps = held_out_maps(cfg.map, cfg.budget.eval_maps, cfg.budget.eval_map_seed)
-        agent = make_agent(cfg.algo, make_env(cfg, batch_size=cfg.algo.num_envs))
-        policy_frames = restore_evaluated_policy(agent, state, path, cfg.budget.keep_best)
-        sailed = sail(cfg, agent, maps, args.sign)
-        rows = episodes(
-            sailed, args.lookback, cfg.env.turn_threshold_deg, maps[0].size, args.edge_cells
-        )
-        totals = summary(rows, args.lookback)
-        record = {
-            "checkpoint": str(path),
-            "observation": list(cfg.env.observation),
-            "maps": "training" if args.training_map else "held-out",
-            "sign": args.sign if sign_column(cfg) is not None else "not seen",
-            "seed": int(cfg.seed),
-            "policy_at_frames": policy_frames,
-            **totals,
-            "episodes_detail": rows,
-        }
-        results.append(record)
-        name = f"{record['maps']}_paths_{n}_{Path(path).parent.name}.png"
-        title = f"{path}: sign {record['sign']}"
-        save_png(picture(maps, sailed, rows, title), out.with_name(name))
-        turns = totals["mean_turns_of_successes"]
-        width = observation_size(cfg.env.observation, cfg.env.n_rays, cfg.traffic.nearest_ships)
-        print(
-            f"| {path} | {record['seed']} | {width}-D"
-            f" | {record['sign']} | {totals['success']}/{totals['episodes']} | {totals['touch']}"
-            f" | {totals['stall']} | {'-' if turns is None else f'{turns:.2f}'}"
-            f" | {totals['near_threshold_share']:.2f} | {totals['edge_share']:.2f} |"
-        )
+    try:
+        for n, path in enumerate(args.checkpoints):
+            record, fig = trace(path, load_checkpoint(path), args)
+            results.append(record)
+            run = Path(path).parent.name
+            save_png(fig, out.with_name(f"{record['maps']}_sign-{args.sign}_{n}_{run}.png"))
+            turns = record["mean_turns_of_successes"]
+            print(
+                f"| {path} | {record['seed']} | {record['observation_size']}-D"
+                f" | {record['sign']} | {record['success']}/{record['episodes']}"
+                f" | {record['touch']} | {record['stall']}"
+                f" | {'-' if turns is None else f'{turns:.2f}'}"
+                f" | {record['near_threshold_share']:.2f} | {record['edge_share']:.2f} |"
+            )
+    except UsvConfigError as err:
+        exit_with(err)
     out.write_text(json.dumps({"args": vars(args), **provenance(), "results": results}, indent=1))
     print(f"wrote {out}")
 

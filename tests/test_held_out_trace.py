@@ -7,8 +7,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 
 from usv_rl import compose
+from usv_rl.env import make_env
+from usv_rl.map_config import map_pool
 
 SCRIPT = Path(__file__).resolve().parent.parent / "benchmarks" / "bench_held_out_trace.py"
 spec = importlib.util.spec_from_file_location("bench_held_out_trace", SCRIPT)
@@ -29,6 +32,9 @@ def hand_made() -> dict[str, np.ndarray]:
         "heading_change_deg": np.array(
             [[0.0, 12.0, 30.0], [4.0, 6.0, 30.0], [0.0, 0.0, 30.0], [0.0, 0.0, 30.0]]
         ),
+        "turning": np.array(
+            [[False, True, True], [False, False, True], [False, False, True], [False, False, True]]
+        ),
         "forward_cells": np.array(
             [[9.0, 7.5, 40.0], [9.0, 3.0, 40.0], [9.0, 1.0, 40.0], [9.0, 0.0, 40.0]]
         ),
@@ -41,7 +47,7 @@ def hand_made() -> dict[str, np.ndarray]:
 
 def test_each_episode_is_classified_as_computed_by_hand() -> None:
     rows = trace.episodes(
-        hand_made(), lookback=2, threshold_deg=10.0, map_size=(100, 100), edge_cells=10.0
+        hand_made(), lookback=2, near_deg=5.0, map_size=(100, 100), edge_cells=10.0
     )
     success, touch, stall = rows
     assert success["outcome"] == "success"
@@ -69,3 +75,26 @@ def test_each_episode_is_classified_as_computed_by_hand() -> None:
 def test_the_sign_column_is_the_default_observations_last() -> None:
     assert trace.sign_column(compose(["logger=none"])) == 19  # 2 + 1 + 16 before it
     assert trace.sign_column(compose(["logger=none", "+experiment=paper_observation"])) is None
+
+
+class FullRudder:
+    """A stub agent: full rudder every step, recording the turn sign its policy is shown."""
+
+    def __init__(self, action_size: int) -> None:
+        self.action_size, self.seen = action_size, []
+
+    def greedy_policy(self, td):
+        self.seen.append(td["observation"][:, 19].clone())
+        td["action"] = torch.ones(td.batch_size[0], self.action_size)
+        return td
+
+
+@pytest.mark.parametrize("sign", ["actual", "zero"])
+def test_sign_zero_hides_the_turn_sign_from_the_policy(sign: str) -> None:
+    cfg = compose(["logger=none", "env.max_steps=4"])
+    maps = map_pool(cfg.map, 1, cfg.map.seed)
+    agent = FullRudder(make_env(cfg, batch_size=1).action_spec.shape[-1])
+    sailed = trace.sail(cfg, agent, maps, sign)
+    seen = torch.stack(agent.seen)[:, 0].tolist()
+    assert sailed["turning"][:, 0].all()  # every full-rudder step turns (30 deg)
+    assert seen == ([0.0, 1.0, 1.0, 1.0] if sign == "actual" else [0.0] * 4)
