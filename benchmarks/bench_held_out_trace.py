@@ -22,7 +22,9 @@ sailed as they are.
 
 Prints a table, one row per checkpoint, and writes outputs/benchmarks/held_out_trace.json and
 one picture per checkpoint beside it (``<held-out|training>_sign-<sign>_<n>_<run folder>.png``:
-every map sailed, the first touch of each episode marked).
+every map sailed, the first touch of each episode marked). Each record also holds the policy's
+input sensitivity: per observation component, the mean over the states the policy was shown of
+its summed |d action / d input|.
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ from typing import Any
 import numpy as np
 import torch
 from matplotlib.figure import Figure
+from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 
 from usv_rl.algos import make_agent, restore_evaluated_policy
@@ -53,14 +56,35 @@ from usv_rl.transforms import observation_size
 FORWARD_BEAMS = [-1, 0, 1]  # beam j at heading + 2 pi j / n_rays: ahead and the two beside it
 
 
+def component_columns(cfg: Any) -> dict[str, slice]:
+    """Each observation component's columns in the agent's observation vector."""
+    columns, start = {}, 0
+    for name in cfg.env.observation:
+        size = observation_size([name], cfg.env.n_rays, cfg.traffic.nearest_ships)
+        columns[str(name)] = slice(start, start + size)
+        start += size
+    return columns
+
+
 def sign_column(cfg: Any) -> int | None:
     """The observation column of ``turn_direction``, None where the agent does not see it."""
-    column = 0
-    for name in cfg.env.observation:
-        if name == "turn_direction":
-            return column
-        column += observation_size([name], cfg.env.n_rays, cfg.traffic.nearest_ships)
-    return None
+    column = component_columns(cfg).get("turn_direction")
+    return None if column is None else column.start
+
+
+def sensitivity(agent: Any, observations: torch.Tensor, columns: dict[str, slice]) -> dict:
+    """Per observation component: the mean over ``observations`` [M, D] of the summed
+    |d action / d input| over its columns (all action dimensions added)."""
+    obs = observations.clone().requires_grad_(True)
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        action = agent.greedy_policy(TensorDict({"observation": obs}, batch_size=[len(obs)]))[
+            "action"
+        ]
+    gradient = torch.zeros_like(obs)
+    for k in range(action.shape[-1]):  # each action depends on its own row only
+        (grad,) = torch.autograd.grad(action[..., k].sum(), obs, retain_graph=True)
+        gradient += grad.abs()
+    return {name: float(gradient[:, cols].sum(-1).mean()) for name, cols in columns.items()}
 
 
 def sail(cfg: Any, agent: Any, maps: list[Map], sign: str) -> dict[str, np.ndarray]:
@@ -69,7 +93,7 @@ def sail(cfg: Any, agent: Any, maps: list[Map], sign: str) -> dict[str, np.ndarr
     column = sign_column(cfg) if sign == "zero" else None
     n, max_steps = len(maps), int(cfg.env.max_steps)
     logs: dict[str, list[torch.Tensor]] = {
-        k: [] for k in ("position", "heading", "forward", "turning", "collisions")
+        k: [] for k in ("position", "heading", "forward", "turning", "collisions", "observation")
     }
     reached, finished = torch.zeros(n, dtype=torch.bool), torch.zeros(n, dtype=torch.bool)
     steps = torch.zeros(n, dtype=torch.int64)
@@ -82,6 +106,7 @@ def sail(cfg: Any, agent: Any, maps: list[Map], sign: str) -> dict[str, np.ndarr
             logs["forward"].append(td["ranges"][:, FORWARD_BEAMS].min(-1).values)
             if column is not None:
                 td["observation"][:, column] = 0.0
+            logs["observation"].append(torch.where(finished[:, None], torch.nan, td["observation"]))
             full = env.step(agent.greedy_policy(td))
             nxt = full["next"]
             active = ~finished
@@ -104,6 +129,7 @@ def sail(cfg: Any, agent: Any, maps: list[Map], sign: str) -> dict[str, np.ndarr
         "turning": torch.stack(logs["turning"]).numpy(),  # [T, N]: step t turned (the env's)
         "forward_cells": torch.stack(logs["forward"]).numpy(),  # [T, N]: before step t
         "collisions": torch.stack(logs["collisions"]).numpy(),  # [T, N]: the count after step t
+        "observation": torch.cat(logs["observation"]),  # [T * N, D]: NaN once finished
         "reached": reached.numpy(),
         "turns": turns.numpy(),
         "steps": steps.numpy(),
@@ -224,6 +250,12 @@ def trace(path: str, state: dict[str, Any], args: argparse.Namespace) -> tuple[d
         "seed": int(cfg.seed),
         "policy_at_frames": policy_frames,
         **summary(rows, args.lookback),
+        # mean |d action / d input| per component over the states the policy was shown
+        "sensitivity": sensitivity(
+            agent,
+            sailed["observation"][~sailed["observation"].isnan().any(-1)],
+            component_columns(cfg),
+        ),
         "episodes_detail": rows,
     }
     return record, picture(maps, sailed, rows, f"{path}: sign {record['sign']}")
@@ -274,6 +306,8 @@ def main() -> None:
                 f" | {'-' if turns is None else f'{turns:.2f}'}"
                 f" | {record['near_threshold_share']:.2f} | {record['edge_share']:.2f} |"
             )
+            gains = ", ".join(f"{k} {v:.3f}" for k, v in record["sensitivity"].items())
+            print(f"|  | mean abs d action / d input: {gains} |")
     except UsvConfigError as err:
         exit_with(err)
     out.write_text(json.dumps({"args": vars(args), **provenance(), "results": results}, indent=1))

@@ -98,3 +98,22 @@ def test_sign_zero_hides_the_turn_sign_from_the_policy(sign: str) -> None:
     seen = torch.stack(agent.seen)[:, 0].tolist()
     assert sailed["turning"][:, 0].all()  # every full-rudder step turns (30 deg)
     assert seen == ([0.0, 1.0, 1.0, 1.0] if sign == "actual" else [0.0] * 4)
+
+
+class Linear:
+    """A stub agent whose action is w . observation."""
+
+    def __init__(self, weights: list[float]) -> None:
+        self.weights = torch.tensor(weights)
+
+    def greedy_policy(self, td):
+        td["action"] = (td["observation"] * self.weights).sum(-1, keepdim=True)
+        return td
+
+
+def test_sensitivity_is_the_summed_absolute_weight_of_each_component() -> None:
+    agent = Linear([0.5, -0.25, 2.0, -1.0])
+    observations = torch.rand(7, 4)
+    columns = {"position": slice(0, 2), "yaw_to_goal": slice(2, 3), "turn_direction": slice(3, 4)}
+    gains = trace.sensitivity(agent, observations, columns)
+    assert gains == pytest.approx({"position": 0.75, "yaw_to_goal": 2.0, "turn_direction": 1.0})
