@@ -23,8 +23,8 @@ sailed as they are.
 Prints a table, one row per checkpoint, and writes outputs/benchmarks/held_out_trace.json and
 one picture per checkpoint beside it (``<held-out|training>_sign-<sign>_<n>_<run folder>.png``:
 every map sailed, the first touch of each episode marked). Each record also holds the policy's
-input sensitivity: per observation component, the mean over the states the policy was shown of
-its summed |d action / d input|.
+rudder's sensitivity: per observation component, the mean over the states the policy was shown
+of its summed |d rudder / d input| (the rudder: the action's first dimension, in [-1, 1]).
 """
 
 from __future__ import annotations
@@ -74,17 +74,13 @@ def sign_column(cfg: Any) -> int | None:
 
 def sensitivity(agent: Any, observations: torch.Tensor, columns: dict[str, slice]) -> dict:
     """Per observation component: the mean over ``observations`` [M, D] of the summed
-    |d action / d input| over its columns (all action dimensions added)."""
+    |d rudder / d input| over its columns (the rudder: the action's first dimension)."""
     obs = observations.clone().requires_grad_(True)
     with set_exploration_type(ExplorationType.DETERMINISTIC):
-        action = agent.greedy_policy(TensorDict({"observation": obs}, batch_size=[len(obs)]))[
-            "action"
-        ]
-    gradient = torch.zeros_like(obs)
-    for k in range(action.shape[-1]):  # each action depends on its own row only
-        (grad,) = torch.autograd.grad(action[..., k].sum(), obs, retain_graph=True)
-        gradient += grad.abs()
-    return {name: float(gradient[:, cols].sum(-1).mean()) for name, cols in columns.items()}
+        td = agent.greedy_policy(TensorDict({"observation": obs}, batch_size=[len(obs)]))
+    # each row's rudder depends on its own observation only
+    (gradient,) = torch.autograd.grad(td["action"][..., 0].sum(), obs)
+    return {name: float(gradient[:, cols].abs().sum(-1).mean()) for name, cols in columns.items()}
 
 
 def sail(cfg: Any, agent: Any, maps: list[Map], sign: str) -> dict[str, np.ndarray]:
@@ -250,7 +246,7 @@ def trace(path: str, state: dict[str, Any], args: argparse.Namespace) -> tuple[d
         "seed": int(cfg.seed),
         "policy_at_frames": policy_frames,
         **summary(rows, args.lookback),
-        # mean |d action / d input| per component over the states the policy was shown
+        # mean |d rudder / d input| per component over the states the policy was shown
         "sensitivity": sensitivity(
             agent,
             sailed["observation"][~sailed["observation"].isnan().any(-1)],
@@ -307,7 +303,7 @@ def main() -> None:
                 f" | {record['near_threshold_share']:.2f} | {record['edge_share']:.2f} |"
             )
             gains = ", ".join(f"{k} {v:.3f}" for k, v in record["sensitivity"].items())
-            print(f"|  | mean abs d action / d input: {gains} |")
+            print(f"|  | mean abs d rudder / d input: {gains} |")
     except UsvConfigError as err:
         exit_with(err)
     out.write_text(json.dumps({"args": vars(args), **provenance(), "results": results}, indent=1))

@@ -101,13 +101,15 @@ def test_sign_zero_hides_the_turn_sign_from_the_policy(sign: str) -> None:
 
 
 class Linear:
-    """A stub agent whose action is w . observation."""
+    """A stub agent whose rudder is w . observation (and a second action dimension, 9 w . obs,
+    that the sensitivity must leave out)."""
 
     def __init__(self, weights: list[float]) -> None:
         self.weights = torch.tensor(weights)
 
     def greedy_policy(self, td):
-        td["action"] = (td["observation"] * self.weights).sum(-1, keepdim=True)
+        rudder = (td["observation"] * self.weights).sum(-1, keepdim=True)
+        td["action"] = torch.cat([rudder, 9 * rudder], dim=-1)
         return td
 
 
