@@ -49,7 +49,7 @@ from usv_rl.errors import UsvConfigError
 from usv_rl.evaluation import held_out_maps
 from usv_rl.map_config import map_pool
 from usv_rl.maps import Map
-from usv_rl.plots import plot_paths, save_png
+from usv_rl.plots import plot_path_grid, save_png
 from usv_rl.tracking import provenance
 from usv_rl.transforms import observation_size
 
@@ -205,23 +205,15 @@ def picture(
     maps: list[Map], sailed: dict[str, np.ndarray], rows: list[dict[str, Any]], title: str
 ) -> Figure:
     """Every map sailed with the boat's path; the first touch of each episode as a red x."""
-    cols = min(5, len(maps))
-    fig = Figure(figsize=(3 * cols, 3 * math.ceil(len(maps) / cols)))
-    axes = fig.subplots(math.ceil(len(maps) / cols), cols, squeeze=False).ravel()
-    for ax, m, row in zip(axes, maps, rows, strict=False):
-        track = sailed["position"][: row["steps"] + 1, row["map"]]
-        plot_paths(m, {row["outcome"]: track}, ax=ax, title=f"map {row['map']}: {row['outcome']}")
-        if row["outcome"] == "touch":
-            x, y = sailed["position"][row["first_touch_step"] + 1, row["map"]]
-            ax.plot(x, y, "x", color="red", ms=12, mew=3)
-        ax.legend().remove()
-        ax.set_xlabel("")
-        ax.set_ylabel("")
-    for ax in axes[len(maps) :]:
-        ax.set_visible(False)
-    fig.suptitle(title)
-    fig.tight_layout()
-    return fig
+    paths = [sailed["position"][: row["steps"] + 1, row["map"]] for row in rows]
+    marks = [
+        sailed["position"][row["first_touch_step"] + 1, row["map"]]
+        if row["outcome"] == "touch"
+        else None
+        for row in rows
+    ]
+    titles = [f"map {row['map']}: {row['outcome']}" for row in rows]
+    return plot_path_grid(maps, paths, titles, marks=marks, suptitle=title, max_panels=len(maps))
 
 
 def trace(path: str, state: dict[str, Any], args: argparse.Namespace) -> tuple[dict, Figure]:

@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 import torch
+from PIL import Image
 
 from usv_rl import compose, make_env
 from usv_rl.errors import UsvConfigError
@@ -17,11 +18,13 @@ from usv_rl.evaluation import (
     evaluate_policy_sets,
     greedy_check,
     is_solved,
+    outcomes,
     run_episodes,
     summarize,
     validation_map_seed,
 )
 from usv_rl.maps import Map
+from usv_rl.plots import plot_path_grid
 
 
 def straight_ahead(td):
@@ -277,3 +280,35 @@ def test_an_imazu_episode_through_the_env_scores_its_collision():
     assert record["min_separation_cells"] == pytest.approx(0.0, abs=1e-3)
     assert record["colreg_apparent"] == 0.0 and record["avg_steps"] == 24
     assert record["tcpa_steps"] == pytest.approx(10.0, abs=1e-3)  # 100 cells at 10 per step
+
+
+def test_outcomes_by_hand():
+    per_boat = {
+        "success": np.array([True, False, False, False]),
+        "collisions": np.array([0, 2, 0, 1]),  # boat 3 reached the goal after a touch
+    }
+    assert outcomes(per_boat) == ["success", "touch", "stall", "touch"]
+
+
+def test_a_set_of_several_maps_is_drawn_one_panel_per_map(tmp_path):
+    cfg = compose(["budget.eval_episodes=2", "budget.eval_maps=3", "env.max_steps=5"])
+    evaluate_policy_sets(cfg, straight_ahead, "straight", tmp_path)
+    with Image.open(tmp_path / "trajectories.png") as single:
+        assert single.size == (720, 720)  # the training map: one 6-inch panel at 120 dpi
+    with Image.open(tmp_path / "trajectories_held_out.png") as grid:
+        assert grid.size == (3 * 360, 360)  # three 3-inch panels side by side
+
+
+def test_path_grid_panels_titles_and_marks():
+    maps = [Map(size=(10, 10), cell_size_m=5.0, start=(1, 1), goal=(9, 9), obstacles=[])] * 7
+    paths = [np.array([[1.0, 1.0], [5.0, 5.0]])] * 7
+    marks = [None] * 6 + [np.array([5.0, 5.0])]
+    fig = plot_path_grid(maps, paths, [f"map {i}" for i in range(7)], marks=marks, max_panels=6)
+    shown = [ax for ax in fig.axes if ax.get_visible()]
+    assert [ax.get_title() for ax in shown] == [f"map {i}" for i in range(6)]  # capped at 6
+    assert len(fig.axes) == 10  # 2 rows of 5, the last 4 hidden
+    crosses = [line for ax in shown for line in ax.get_lines() if line.get_marker() == "x"]
+    assert crosses == []  # the only mark was on the 7th map, past the cap
+    fig = plot_path_grid(maps[:2], paths[:2], ["a", "b"], marks=[None, np.array([5.0, 5.0])])
+    crosses = [line for ax in fig.axes for line in ax.get_lines() if line.get_marker() == "x"]
+    assert len(crosses) == 1 and crosses[0].get_color() == "red"

@@ -34,7 +34,7 @@ from usv_rl.errors import UsvConfigError
 from usv_rl.map_config import map_pool
 from usv_rl.maps import Map
 from usv_rl.planners.visibility import shortest_path_length_m
-from usv_rl.plots import flows_of, plot_encounter, plot_paths, save_png
+from usv_rl.plots import flows_of, plot_encounter, plot_path_grid, plot_paths, save_png
 from usv_rl.traffic import TrafficConfig, open_water_map
 
 COUNTER_KEYS = ("path_length_m", "turns", "collisions", "success", "reached", "invalid_actions")
@@ -315,7 +315,8 @@ def evaluate_policy_sets(
     training_map_only: bool = False,
     seed: int | None = None,
 ) -> dict[str, dict[str, Any]]:
-    """Greedy records for every evaluation set; writes trajectory pictures into ``run_dir``.
+    """Greedy records for every evaluation set; writes trajectory pictures into ``run_dir`` (a
+    set of several maps, such as the held-out one, as one panel per map with its outcome).
 
     ``seed`` (default ``cfg.seed``) draws the jittered starts."""
     records = {}
@@ -330,6 +331,11 @@ def evaluate_policy_sets(
             title = f"{algorithm} on {maps[0].name or set_name}"
             if "ship_position_tracks" in per_boat:
                 fig = plot_encounter(maps[0], {algorithm: first_encounter(per_boat)}, title=title)
+            elif len({id(m) for m in maps}) > 1:  # held-out or validation maps: one panel each
+                titles = [f"map {i}: {outcome}" for i, outcome in enumerate(outcomes(per_boat))]
+                fig = plot_path_grid(
+                    maps, per_boat["trajectories"], titles, label=algorithm, suptitle=title
+                )
             else:
                 fig = plot_paths(
                     maps[0],
@@ -356,6 +362,15 @@ def sail_set(
     bounds_m = episode_bounds_m(maps, len(maps), cfg.map.clearance_cells)
     record = summarize(per_boat, algorithm=algorithm, map_name=set_name, bounds_m=bounds_m, env=env)
     return record, per_boat
+
+
+def outcomes(per_boat: dict[str, Any]) -> list[str]:
+    """Each episode as ``success`` (the goal, no collision), ``touch`` (a collision) or
+    ``stall`` (neither)."""
+    return [
+        "touch" if collisions > 0 else "success" if success else "stall"
+        for success, collisions in zip(per_boat["success"], per_boat["collisions"], strict=True)
+    ]
 
 
 def picture_name(set_name: str, index: int) -> str:

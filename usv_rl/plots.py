@@ -107,6 +107,39 @@ def plot_paths(
     return fig
 
 
+def plot_path_grid(
+    maps: Sequence[Map],
+    paths: Sequence[np.ndarray],
+    titles: Sequence[str],
+    *,
+    marks: Sequence[np.ndarray | None] | None = None,
+    label: str = "path",
+    suptitle: str | None = None,
+    max_panels: int = 20,
+    cols: int = 5,
+) -> Figure:
+    """One small :func:`plot_paths` panel per map (the first ``max_panels``), each with its path
+    [T, 2] and title; ``marks``: a point [2] to cross out in red on a panel (a first touch)."""
+    n = min(len(maps), max_panels)
+    cols = min(cols, n)
+    rows = -(-n // cols)
+    fig = Figure(figsize=(3 * cols, 3 * rows))
+    axes = fig.subplots(rows, cols, squeeze=False).ravel()
+    for i in range(n):
+        plot_paths(maps[i], {label: paths[i]}, ax=axes[i], title=titles[i])
+        if marks is not None and marks[i] is not None:
+            axes[i].plot(*marks[i], "x", color="red", ms=12, mew=3)
+        axes[i].legend().remove()
+        axes[i].set_xlabel("")
+        axes[i].set_ylabel("")
+    for ax in axes[n:]:
+        ax.set_visible(False)
+    if suptitle:
+        fig.suptitle(suptitle)
+    fig.tight_layout()
+    return fig
+
+
 def plot_encounter(
     m: Map,
     tracks: Mapping[str, tuple[np.ndarray, np.ndarray, np.ndarray]],
