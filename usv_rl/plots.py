@@ -136,7 +136,7 @@ def plot_path_grid(
         ax.set_visible(False)
     if suptitle:
         fig.suptitle(suptitle)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 1 - 0.35 / (3 * rows)) if suptitle else None)  # 0.35 in on top
     return fig
 
 
