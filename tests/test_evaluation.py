@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 import torch
+from matplotlib.quiver import Quiver
 from PIL import Image
 
 from usv_rl import compose, make_env
@@ -312,3 +313,5 @@ def test_path_grid_panels_titles_and_marks():
     fig = plot_path_grid(maps[:2], paths[:2], ["a", "b"], marks=[None, np.array([5.0, 5.0])])
     crosses = [line for ax in fig.axes for line in ax.get_lines() if line.get_marker() == "x"]
     assert len(crosses) == 1 and crosses[0].get_color() == "red"
+    fig = plot_path_grid(maps[:2], paths[:2], ["a", "b"], flows={"current": (0.5, 0.2)})
+    assert all(any(isinstance(c, Quiver) for c in ax.collections) for ax in fig.axes)

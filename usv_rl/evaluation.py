@@ -331,10 +331,15 @@ def evaluate_policy_sets(
             title = f"{algorithm} on {maps[0].name or set_name}"
             if "ship_position_tracks" in per_boat:
                 fig = plot_encounter(maps[0], {algorithm: first_encounter(per_boat)}, title=title)
-            elif len({id(m) for m in maps}) > 1:  # held-out or validation maps: one panel each
+            elif len({id(m) for m in maps}) > 1:  # held-out maps, or a pool: one panel each
                 titles = [f"map {i}: {outcome}" for i, outcome in enumerate(outcomes(per_boat))]
                 fig = plot_path_grid(
-                    maps, per_boat["trajectories"], titles, label=algorithm, suptitle=title
+                    maps,
+                    per_boat["trajectories"],
+                    titles,
+                    label=algorithm,
+                    suptitle=title,
+                    flows=flows_of(set_cfg.env),
                 )
             else:
                 fig = plot_paths(

@@ -115,18 +115,20 @@ def plot_path_grid(
     marks: Sequence[np.ndarray | None] | None = None,
     label: str = "path",
     suptitle: str | None = None,
+    flows: Mapping[str, tuple[float, float]] | None = None,
     max_panels: int = 20,
     cols: int = 5,
 ) -> Figure:
     """One small :func:`plot_paths` panel per map (the first ``max_panels``), each with its path
-    [T, 2] and title; ``marks``: a point [2] to cross out in red on a panel (a first touch)."""
+    [T, 2] and title; ``marks``: a point [2] to cross out in red on a panel (a first touch);
+    ``flows`` as :func:`plot_paths` draws them, on every panel."""
     n = min(len(maps), max_panels)
     cols = min(cols, n)
     rows = -(-n // cols)
     fig = Figure(figsize=(3 * cols, 3 * rows))
     axes = fig.subplots(rows, cols, squeeze=False).ravel()
     for i in range(n):
-        plot_paths(maps[i], {label: paths[i]}, ax=axes[i], title=titles[i])
+        plot_paths(maps[i], {label: paths[i]}, ax=axes[i], title=titles[i], flows=flows)
         if marks is not None and marks[i] is not None:
             axes[i].plot(*marks[i], "x", color="red", ms=12, mew=3)
         axes[i].legend().remove()
