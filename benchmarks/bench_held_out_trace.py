@@ -46,7 +46,7 @@ from usv_rl.checkpoint import load_checkpoint
 from usv_rl.config import exit_with, with_overrides
 from usv_rl.env import at_map_starts, make_env
 from usv_rl.errors import UsvConfigError
-from usv_rl.evaluation import held_out_maps
+from usv_rl.evaluation import held_out_maps, outcomes
 from usv_rl.map_config import map_pool
 from usv_rl.maps import Map
 from usv_rl.plots import plot_path_grid, save_png
@@ -141,8 +141,12 @@ def episodes(
 ) -> list[dict[str, Any]]:
     """Each episode's outcome, steering and time by the border (module docstring)."""
     width, height = map_size
+    n = len(sailed["steps"])
+    final_collisions = sailed["collisions"][sailed["steps"] - 1, np.arange(n)]
+    success = sailed["reached"] & (final_collisions == 0)
+    labels = outcomes({"success": success, "collisions": final_collisions})
     rows = []
-    for i in range(len(sailed["steps"])):
+    for i in range(n):
         steps = int(sailed["steps"][i])
         touched = sailed["collisions"][:steps, i] > 0
         change = sailed["heading_change_deg"][:steps, i]
@@ -151,27 +155,24 @@ def episodes(
         to_border = np.minimum.reduce([x, y, width - x, height - y])
         row: dict[str, Any] = {
             "map": i,
+            "outcome": labels[i],
             "steps": steps,
             "turns": int(sailed["turns"][i]),
             "turning_share": float(turning.mean()),
             "near_threshold_share": float(((change >= near_deg) & ~turning).mean()),
             "edge_share": float((to_border < edge_cells).mean()),
         }
-        if touched.any():
+        if labels[i] == "touch":
             first = int(np.argmax(touched))  # step index of the first touch
             before = slice(max(0, first - lookback), first)
             row.update(
-                outcome="touch",
                 first_touch_step=first,
                 turning_steps_before=int(turning[before].sum()),
                 forward_cells_before=float(sailed["forward_cells"][max(0, first - lookback), i]),
             )
-        elif sailed["reached"][i]:
+        elif labels[i] == "success":
             track = sailed["position"][: steps + 1, i]
-            length_cells = float(np.linalg.norm(np.diff(track, axis=0), axis=1).sum())
-            row.update(outcome="success", path_cells=length_cells)
-        else:
-            row.update(outcome="stall")
+            row["path_cells"] = float(np.linalg.norm(np.diff(track, axis=0), axis=1).sum())
         rows.append(row)
     return rows
 
