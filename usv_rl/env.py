@@ -42,6 +42,7 @@ from usv_rl.dynamics import (
     flow_velocities,
     fossen_step,
     fossen_step_to_refs,
+    speed_fraction,
     wrap_angle,
 )
 from usv_rl.errors import UsvConfigError
@@ -58,6 +59,7 @@ from usv_rl.map_config import Resample, map_pool
 from usv_rl.maps import Map, stack_obstacles
 from usv_rl.rewards import REWARD_TERMS, DistanceMeasure, RewardConfig, YawReference
 from usv_rl.routes import route_tables
+from usv_rl.shield import shielded_steer
 from usv_rl.staggered_start import StaggeredStart
 from usv_rl.step import make_step_functions
 from usv_rl.traffic import (
@@ -126,6 +128,12 @@ class EnvConfig:
     # start_clearance_cells from obstacles, the border and the goal, with a uniform heading.
     start_anywhere_fraction: float = ranged(0.0, ge=0, le=1)
     start_clearance_cells: float = ranged(5.0, ge=0)
+    # A safety shield (not in the paper; 0: off; usv_rl.shield): before each kinematic step the
+    # steering becomes, where the policy's is less safe, the closest of shield_candidates evenly
+    # spaced commands (the discrete action set's five with discrete5) that keeps the boat off the
+    # rectangles and the border longest over a lookahead of shield_steps moves.
+    shield_steps: int = ranged(0, ge=0)
+    shield_candidates: int = ranged(9, ge=2)
     compiled_sensor: bool = False  # torch.compile the ray caster (~3x faster, compiles per batch)
     compiled_step: bool = False  # torch.compile collision, goal, reward and sensing of each step
     # The paper's 19-D observation and the previous step's turn sign (20-D), on which the
@@ -145,6 +153,11 @@ class EnvConfig:
         check_fields(self, "env")
         if not self.observation:
             raise UsvConfigError("env.observation: [] needs at least one component")
+        if self.shield_steps > 0 and self.dynamics != Dynamics.kinematic:
+            raise UsvConfigError(
+                f"env.shield_steps: {self.shield_steps} needs env.dynamics=kinematic (its"
+                f" lookahead moves by the paper's step), got {self.dynamics.value}"
+            )
 
 
 def cfg_draws_flows(env_cfg: EnvConfig) -> bool:
@@ -238,6 +251,12 @@ class USVEnv(EnvBase):
         self._collisions = torch.zeros(n, dtype=torch.int64, device=self.device)
         self._reached = torch.zeros(n, dtype=torch.bool, device=self.device)
         self._invalid_actions = torch.zeros(n, dtype=torch.int64, device=self.device)
+        self._shield_interventions = torch.zeros(n, dtype=torch.int64, device=self.device)
+        self._shield_candidates = (
+            self._discrete_steer
+            if env_cfg.action_space == ActionSpace.discrete5
+            else torch.linspace(-1.0, 1.0, env_cfg.shield_candidates, **f32)
+        )
         self._turn_direction = torch.zeros(n, **f32)  # sign of the last step's turn, 0 if none
         # Target ships (traffic.mode != none): drawn at each reset, see _reset_ships.
         self.own_speed_cells = (  # the own ship's full speed, cells per step
@@ -301,6 +320,7 @@ class USVEnv(EnvBase):
             turns=Unbounded(shape=(n,), **i64),
             collisions=Unbounded(shape=(n,), **i64),
             invalid_actions=Unbounded(shape=(n,), **i64),
+            shield_interventions=Unbounded(shape=(n,), **i64),
             reached=Unbounded(shape=(n,), dtype=torch.bool, device=self.device),
             success=Unbounded(shape=(n,), dtype=torch.bool, device=self.device),
             turn_direction=Bounded(low=-1.0, high=1.0, shape=(n,), **f32),
@@ -384,6 +404,7 @@ class USVEnv(EnvBase):
             "reached": self._reached.clone(),
             "success": self._reached & (self._collisions == 0),
             "invalid_actions": self._invalid_actions.clone(),
+            "shield_interventions": self._shield_interventions.clone(),
             "turn_direction": self._turn_direction.clone(),
             "reward_terms": terms,
             **(self._traffic_observation() if self.traffic_cfg.enabled else {}),
@@ -515,6 +536,9 @@ class USVEnv(EnvBase):
             torch.zeros_like(self._invalid_actions), self._invalid_actions
         )
         self._turn_direction = merge(torch.zeros_like(self._turn_direction), self._turn_direction)
+        self._shield_interventions = merge(
+            torch.zeros_like(self._shield_interventions), self._shield_interventions
+        )
 
         zeros = torch.zeros(n, dtype=torch.float32, device=self.device)
         terms = TensorDict({term: zeros.clone() for term in REWARD_TERMS}, batch_size=[n])
@@ -676,6 +700,8 @@ class USVEnv(EnvBase):
         if self._pool_route is not None:
             route = tuple(table[self.map_index] for table in self._pool_route)
         if cfg.dynamics == Dynamics.kinematic:
+            if cfg.shield_steps > 0:
+                steer = self._shielded(x0, y0, steer, speed)
             new = self._kinematic_outcome(x0, y0, self._heading, steer, speed, *rest, route=route)
         else:
             eta = torch.cat([self._position * self.cell_size_m, self._heading[:, None]], dim=-1)
@@ -718,6 +744,24 @@ class USVEnv(EnvBase):
             }
         )
         return out
+
+    def _shielded(
+        self, x: torch.Tensor, y: torch.Tensor, steer: torch.Tensor, speed: torch.Tensor | None
+    ) -> torch.Tensor:
+        """The steering the shield lets each boat sail (``env.shield_steps``), counting changes."""
+        params = self.env_cfg.kinematic
+        distance = torch.full_like(x, params.step_cells)
+        if speed is not None:
+            distance = distance * speed_fraction(speed, params.min_speed_fraction)
+        steer, intervened = shielded_steer(
+            x, y, self._heading, steer, distance,
+            candidates=self._shield_candidates, goal=self._goal,
+            goal_radius_cells=self.env_cfg.goal_radius_cells, sides=self._sides,
+            padding=self._padding, size_cells=self.map_size_cells,
+            max_turn_deg=params.max_turn_deg, horizon_steps=self.env_cfg.shield_steps,
+        )  # fmt: skip
+        self._shield_interventions = self._shield_interventions + intervened.long()
+        return steer
 
     def _set_seed(self, seed: int | None) -> None:
         if seed is not None:

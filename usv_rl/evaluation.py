@@ -39,6 +39,7 @@ from usv_rl.traffic import TrafficConfig, open_water_map
 
 COUNTER_KEYS = ("path_length_m", "turns", "collisions", "success", "reached", "invalid_actions")
 SHIP_COUNTER_KEYS = ("separation_min", "domain_steps", "vessel_collisions")  # with traffic
+SHIELD_COUNTER_KEYS = ("shield_interventions",)  # with env.shield_steps
 HELD_OUT = "held_out"  # the evaluation set of random maps no learner trained on
 VALIDATION = "validation"  # the greedy checks' random maps with budget.check_maps (neither)
 
@@ -79,7 +80,14 @@ def run_episodes(
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
         td = env.reset()
         traffic = "ship_position" in td.keys()  # noqa: SIM118
-        counters = COUNTER_KEYS + (SHIP_COUNTER_KEYS if traffic else ())
+        shielded = env.base_env.env_cfg.shield_steps > 0
+        counters = (
+            COUNTER_KEYS
+            + (SHIP_COUNTER_KEYS if traffic else ())
+            + (SHIELD_COUNTER_KEYS if shielded else ())
+        )
+        if shielded:
+            results["shield_interventions"] = torch.zeros(n, dtype=torch.int64, **on)
         if traffic:
             for key in SHIP_COUNTER_KEYS:
                 results[key] = td[key].clone()
@@ -251,6 +259,8 @@ def summarize(
         "collisions": float(per_boat["collisions"].mean()),
         "invalid_actions": float(per_boat["invalid_actions"].mean()),  # non-finite actions
     }
+    if "shield_interventions" in per_boat:  # env.shield_steps: the steps the shield steered
+        record["shield_interventions"] = float(per_boat["shield_interventions"].mean())
     if env is not None and "ship_position_tracks" in per_boat:
         rows = ship_encounters(per_boat, env.base_env.traffic_cfg)
         record.update(traffic_scores(rows, len(success)))

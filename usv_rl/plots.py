@@ -109,7 +109,7 @@ def plot_paths(
 
 def plot_path_grid(
     maps: Sequence[Map],
-    paths: Sequence[np.ndarray],
+    paths: Sequence[np.ndarray | Mapping[str, np.ndarray]],
     titles: Sequence[str],
     *,
     marks: Sequence[np.ndarray | None] | None = None,
@@ -120,18 +120,21 @@ def plot_path_grid(
     cols: int = 5,
 ) -> Figure:
     """One small :func:`plot_paths` panel per map (the first ``max_panels``), each with its path
-    [T, 2] and title; ``marks``: a point [2] to cross out in red on a panel (a first touch);
-    ``flows`` as :func:`plot_paths` draws them, on every panel."""
+    [T, 2] (or several, as a label -> path mapping, with a legend on the first panel) and title;
+    ``marks``: a point [2] to cross out in red on a panel (a first touch); ``flows`` as
+    :func:`plot_paths` draws them, on every panel."""
     n = min(len(maps), max_panels)
     cols = min(cols, n)
     rows = -(-n // cols)
     fig = Figure(figsize=(3 * cols, 3 * rows))
     axes = fig.subplots(rows, cols, squeeze=False).ravel()
     for i in range(n):
-        plot_paths(maps[i], {label: paths[i]}, ax=axes[i], title=titles[i], flows=flows)
+        drawn = paths[i] if isinstance(paths[i], Mapping) else {label: paths[i]}
+        plot_paths(maps[i], drawn, ax=axes[i], title=titles[i], flows=flows)
         if marks is not None and marks[i] is not None:
             axes[i].plot(*marks[i], "x", color="red", ms=12, mew=3)
-        axes[i].legend().remove()
+        if i > 0 or len(drawn) == 1:
+            axes[i].legend().remove()
         axes[i].set_xlabel("")
         axes[i].set_ylabel("")
     for ax in axes[n:]:

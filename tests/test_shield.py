@@ -1,0 +1,226 @@
+"""The safety shield (env.shield_steps) against a brute-force oracle: plain-Python moves whose
+collisions are found by sampling points densely along each segment, not by the slab test."""
+
+from __future__ import annotations
+
+import math
+import random
+
+import pytest
+import torch
+
+from usv_rl import compose, make_env
+from usv_rl.env import EnvConfig, USVEnv
+from usv_rl.errors import UsvConfigError
+from usv_rl.evaluation import run_episodes, summarize
+from usv_rl.geometry import rects_by_side
+from usv_rl.maps import Map
+from usv_rl.rewards import RewardConfig
+from usv_rl.shield import HOLD_COMMANDS, safe_depths, shielded_steer
+
+SIZE = (320.0, 320.0)
+STEP, MAX_TURN_DEG, GOAL_RADIUS = 5.0, 30.0, 5.0
+SAMPLES = 2000  # points per move: 0.0025 cells apart
+
+
+def oracle_hits(x0, y0, x1, y1, rects) -> bool:
+    """The move leaves the map or meets a closed rectangle, by sampling points along it."""
+    for i in range(SAMPLES + 1):
+        t = i / SAMPLES
+        px, py = x0 + t * (x1 - x0), y0 + t * (y1 - y0)
+        if not (0 <= px <= SIZE[0] and 0 <= py <= SIZE[1]):
+            return True
+        if any(a <= px <= c and b <= py <= d for a, b, c, d in rects):
+            return True
+    return False
+
+
+def oracle_reaches(x0, y0, x1, y1, goal) -> bool:
+    for i in range(SAMPLES + 1):
+        t = i / SAMPLES
+        if math.hypot(x0 + t * (x1 - x0) - goal[0], y0 + t * (y1 - y0) - goal[1]) <= GOAL_RADIUS:
+            return True
+    return False
+
+
+def oracle_depth(x, y, heading, command, rects, goal, horizon) -> int:
+    """The module's safe depth, move by move in plain Python."""
+    turn = math.radians(MAX_TURN_DEG)
+
+    def move(x, y, h, steer):
+        h = h + steer * turn
+        return x + STEP * math.cos(h), y + STEP * math.sin(h), h
+
+    x1, y1, h1 = move(x, y, heading, command)
+    if oracle_hits(x, y, x1, y1, rects):
+        return 0
+    if oracle_reaches(x, y, x1, y1, goal):
+        return horizon
+    best = 0
+    for hold in HOLD_COMMANDS:
+        px, py, ph, survived = x1, y1, h1, 1
+        for _ in range(horizon - 1):
+            nx, ny, nh = move(px, py, ph, hold)
+            if oracle_hits(px, py, nx, ny, rects):
+                break
+            survived += 1
+            if oracle_reaches(px, py, nx, ny, goal):
+                survived = horizon
+                break
+            px, py, ph = nx, ny, nh
+        best = max(best, survived)
+    return best
+
+
+def tensors(boats, rects_per_boat, goals):
+    """Rows x, y, heading [N], goal [N, 2] and the side-major rectangles of each boat."""
+    k = max(len(r) for r in rects_per_boat)
+    rects = torch.zeros(len(boats), k, 4)
+    mask = torch.zeros(len(boats), k, dtype=torch.bool)
+    for i, rs in enumerate(rects_per_boat):
+        for j, r in enumerate(rs):
+            rects[i, j], mask[i, j] = torch.tensor(r), True
+    sides, padding = rects_by_side(rects, mask)
+    x, y, h = (torch.tensor(col, dtype=torch.float32) for col in zip(*boats, strict=True))
+    return x, y, h, torch.tensor(goals, dtype=torch.float32), sides, padding
+
+
+def depths(boats, rects_per_boat, goals, commands, horizon):
+    x, y, h, goal, sides, padding = tensors(boats, rects_per_boat, goals)
+    return safe_depths(
+        x, y, h, torch.tensor(commands, dtype=torch.float32), torch.full_like(x, STEP),
+        goal=goal, goal_radius_cells=GOAL_RADIUS, sides=sides, padding=padding,
+        size_cells=SIZE, max_turn_rad=math.radians(MAX_TURN_DEG), horizon_steps=horizon,
+    )  # fmt: skip
+
+
+def test_safe_depths_match_the_brute_force_oracle_on_random_scenes():
+    """40 boats among dense random rectangles (and the border), 9 commands each, horizons 1, 4
+    and 12: every depth equals the oracle's, and the scenes give depths of every kind."""
+    rnd = random.Random(7)
+    boats, rects_per_boat, goals = [], [], []
+    for i in range(40):
+        low = 0 if i % 4 == 0 else 100  # every fourth scene by the map's corner: the border
+        rects = []
+        for _ in range(rnd.randint(4, 12)):
+            a, b = rnd.randint(low, low + 90), rnd.randint(low, low + 90)
+            rects.append((a, b, a + rnd.randint(3, 20), b + rnd.randint(3, 20)))
+        while True:  # a start outside every rectangle
+            x, y = rnd.uniform(low + 1, low + 100), rnd.uniform(low + 1, low + 100)
+            if not any(a <= x <= c and b <= y <= d for a, b, c, d in rects):
+                break
+        boats.append((x, y, rnd.uniform(-math.pi, math.pi)))
+        rects_per_boat.append(rects)
+        goals.append((rnd.uniform(low, low + 100), rnd.uniform(low, low + 100)))
+    commands = [[-1.0, -0.75, -0.5, -0.2, 0.0, 0.3, 0.5, 0.75, 1.0]] * len(boats)
+    seen = set()
+    for horizon in (1, 4, 12):
+        got = depths(boats, rects_per_boat, goals, commands, horizon)
+        want = [
+            [oracle_depth(*boat, c, rects, goal, horizon) for c in row]
+            for boat, rects, goal, row in zip(boats, rects_per_boat, goals, commands, strict=True)
+        ]
+        assert got.tolist() == want, f"horizon {horizon}"
+        seen |= {(horizon, d) for row in want for d in row}
+    assert {(12, 0), (12, 12)} < seen and len({d for h, d in seen if h == 12}) >= 5
+
+
+def test_a_wall_ahead_by_hand():
+    """East-bound at x=30, a wall from x=40. Straight on (to x=35) leaves 2 safe moves: straight
+    on again touches the wall at x=40, and a hard turn from there clears it on its first move
+    (x=39.3) but not its second (x=41.8). A hard port turn first circles clear of it."""
+    wall = [(40.0, 0.0, 60.0, 320.0)]
+    got = depths([(30.0, 160.0, 0.0)], [wall], [(300.0, 300.0)], [[0.0, 1.0]], 12)
+    assert got.tolist() == [[2, 12]]
+    first = 35 + STEP * math.cos(math.radians(30))
+    assert first < 40 < first + STEP * math.cos(math.radians(60))  # the hand figures above
+    x, y, h, goal, sides, padding = tensors([(30.0, 160.0, 0.0)], [wall], [(300.0, 300.0)])
+    candidates = torch.linspace(-1, 1, 9)
+    steer, intervened = shielded_steer(
+        x, y, h, torch.tensor([0.0]), torch.tensor([STEP]), candidates=candidates, goal=goal,
+        goal_radius_cells=GOAL_RADIUS, sides=sides, padding=padding, size_cells=SIZE,
+        max_turn_deg=MAX_TURN_DEG, horizon_steps=12,
+    )  # fmt: skip
+    # the oracle's depths of the candidates: the closest to 0 among the safest is sailed
+    want = [
+        oracle_depth(30.0, 160.0, 0.0, c, wall, (300.0, 300.0), 12) for c in candidates.tolist()
+    ]
+    safest = [c for c, d in zip(candidates.tolist(), want, strict=True) if d == max(want)]
+    assert bool(intervened) and steer.item() == pytest.approx(min(safest, key=abs))
+    assert min(safest, key=abs) != 0.0
+
+
+def test_the_goal_in_front_of_a_wall_counts_as_safe():
+    """A move that reaches the goal ends the episode: no lookahead past it."""
+    wall = [(40.0, 0.0, 60.0, 320.0)]
+    goal = [(38.0, 160.0)]
+    got = depths([(30.0, 160.0, 0.0)], [wall], goal, [[0.0]], 12)
+    assert got.tolist() == [[12]]
+
+
+def test_a_safe_command_is_left_as_it_is():
+    """In open water every command is safe: the policy's own is sailed, no intervention."""
+    x, y, h, goal, sides, padding = tensors(
+        [(160.0, 160.0, 0.3)] * 3, [[(10.0, 10.0, 12.0, 12.0)]] * 3, [(300.0, 300.0)] * 3
+    )
+    proposal = torch.tensor([0.137, -0.9, 1.0])
+    steer, intervened = shielded_steer(
+        x, y, h, proposal, torch.full_like(x, STEP), candidates=torch.linspace(-1, 1, 9),
+        goal=goal, goal_radius_cells=GOAL_RADIUS, sides=sides, padding=padding,
+        size_cells=SIZE, max_turn_deg=MAX_TURN_DEG, horizon_steps=12,
+    )  # fmt: skip
+    assert steer.tolist() == proposal.tolist()
+    assert not intervened.any()
+
+
+def wall_map() -> Map:
+    return Map(
+        size=(320, 320), cell_size_m=5.0, start=(100.0, 160.0), goal=(300.0, 20.0),
+        obstacles=((140.0, 100.0, 160.0, 220.0),), start_heading_deg=0.0, name="wall",
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize("shield_steps", [0, 12])
+def test_the_env_keeps_a_boat_sailing_straight_at_a_wall_off_it(shield_steps):
+    """A policy that always steers straight on hits the wall 40 cells ahead; with the shield the
+    boat turns away instead, and the env counts the steps it did."""
+    env = USVEnv([wall_map()], EnvConfig(shield_steps=shield_steps), RewardConfig())
+    td = env.reset()
+    for _ in range(60):
+        td["action"] = torch.tensor([[0.0, 1.0]])
+        td = env.step(td)["next"]
+    if shield_steps:
+        assert td["collisions"].item() == 0
+        assert td["shield_interventions"].item() > 0
+    else:
+        assert td["collisions"].item() > 0
+        assert td["shield_interventions"].item() == 0
+
+
+def test_the_discrete_action_set_is_shielded_with_its_own_commands():
+    env = USVEnv([wall_map()], EnvConfig(shield_steps=12, action_space="discrete5"), RewardConfig())
+    td = env.reset()
+    headings = []
+    for _ in range(60):
+        td["action"] = torch.tensor([2])  # straight on
+        td = env.step(td)["next"]
+        headings.append(td["heading"].item())
+    assert td["collisions"].item() == 0
+    steps = {round(math.degrees(b - a)) % 360 for a, b in zip(headings, headings[1:], strict=False)}
+    assert steps <= {0, 15, 30, 330, 345}  # only the five commands' heading changes
+
+
+def test_the_shield_needs_the_kinematic_step():
+    with pytest.raises(UsvConfigError, match="env.shield_steps: 12 needs env.dynamics=kinematic"):
+        make_env(compose(["env=fossen3dof", "env.shield_steps=12"]))
+
+
+def test_the_evaluation_reports_the_shield_only_when_it_is_on():
+    def straight(td):
+        td["action"] = torch.zeros(td.batch_size[0], 2)
+        return td
+
+    for steps, present in ((0, False), (12, True)):
+        env = make_env(compose([f"env.shield_steps={steps}"]), batch_size=2)
+        record = summarize(run_episodes(env, straight), algorithm="x", map_name="m")
+        assert ("shield_interventions" in record) is present
