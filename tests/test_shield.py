@@ -12,7 +12,7 @@ import torch
 from usv_rl import compose, make_env
 from usv_rl.env import EnvConfig, USVEnv
 from usv_rl.errors import UsvConfigError
-from usv_rl.evaluation import run_episodes, summarize
+from usv_rl.evaluation import HELD_OUT, SHIELDED, evaluation_sets, run_episodes, summarize
 from usv_rl.geometry import rects_by_side
 from usv_rl.maps import Map
 from usv_rl.rewards import RewardConfig
@@ -224,3 +224,18 @@ def test_the_evaluation_reports_the_shield_only_when_it_is_on():
         env = make_env(compose([f"env.shield_steps={steps}"]), batch_size=2)
         record = summarize(run_episodes(env, straight), algorithm="x", map_name="m")
         assert ("shield_interventions" in record) is present
+
+
+def test_the_final_evaluation_adds_the_shielded_held_out_set():
+    """budget.eval_shield_steps: the held-out maps again, with the shield; 0: no such set."""
+    cfg = compose(["map=random", "budget.eval_maps=3", "budget.eval_shield_steps=5"])
+    sets = evaluation_sets(cfg)
+    assert list(sets)[1:] == [HELD_OUT, SHIELDED]
+    assert sets[SHIELDED][0] == sets[HELD_OUT][0]  # the same maps
+    assert sets[SHIELDED][1].env.shield_steps == 5 and sets[HELD_OUT][1].env.shield_steps == 0
+    assert SHIELDED not in evaluation_sets(compose(["map=random", "budget.eval_maps=3"]))
+
+
+def test_the_shielded_evaluation_needs_the_kinematic_step():
+    with pytest.raises(UsvConfigError, match="budget.eval_shield_steps: 5 needs env.dynamics"):
+        make_env(compose(["env=fossen3dof", "budget.eval_shield_steps=5"]))

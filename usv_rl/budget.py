@@ -23,6 +23,9 @@ class BudgetConfig:
     eval_episodes: int = ranged(20, ge=1)  # greedy episodes on the training map, start jittered
     eval_maps: int = ranged(20, ge=0)  # held-out random maps, one greedy episode each (0: skip)
     eval_map_seed: int = ranged(10_000, ge=0, le=2**32 - 1)  # seed of the held-out maps
+    # > 0: the held-out maps are sailed again with the safety shield of this horizon
+    # (env.shield_steps; the set held_out_shielded); 0: not
+    eval_shield_steps: int = ranged(0, ge=0)
     # Imazu cases (1-22) to evaluate on as well, each on open water with eval_episodes
     # jittered starts: the set imazu_NN
     eval_imazu_cases: list[int] = ranged(factory=list, ge=1, le=22)

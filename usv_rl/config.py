@@ -38,7 +38,7 @@ from usv_rl.algos import ALGORITHMS
 from usv_rl.budget import BudgetConfig
 from usv_rl.checkpoint import LOCK_NAME, RunLock, load_checkpoint
 from usv_rl.devices import resolve_device
-from usv_rl.env import EnvConfig
+from usv_rl.env import Dynamics, EnvConfig
 from usv_rl.errors import UsvConfigError
 from usv_rl.fields import as_schema, check_fields, ranged, user_error
 from usv_rl.map_config import MapConfig, MapSource
@@ -79,6 +79,13 @@ class Config:
             raise UsvConfigError(
                 f"budget.check_map_seed: {seed} is map.seed; the validation maps that"
                 " pick the policy must not be the maps it trains on"
+            )
+        shield = getattr(self.budget, "eval_shield_steps", 0)
+        dynamics = getattr(self.env, "dynamics", Dynamics.kinematic)
+        if shield and dynamics != Dynamics.kinematic:
+            raise UsvConfigError(
+                f"budget.eval_shield_steps: {shield} needs env.dynamics=kinematic (the shield's"
+                f" lookahead moves by the paper's step), got {Dynamics(dynamics).value}"
             )
 
 

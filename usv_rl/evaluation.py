@@ -41,6 +41,7 @@ COUNTER_KEYS = ("path_length_m", "turns", "collisions", "success", "reached", "i
 SHIP_COUNTER_KEYS = ("separation_min", "domain_steps", "vessel_collisions")  # with traffic
 SHIELD_COUNTER_KEYS = ("shield_interventions",)  # with env.shield_steps
 HELD_OUT = "held_out"  # the evaluation set of random maps no learner trained on
+SHIELDED = "held_out_shielded"  # the same maps with the shield (budget.eval_shield_steps)
 VALIDATION = "validation"  # the greedy checks' random maps with budget.check_maps (neither)
 
 EVAL_KEYS = (
@@ -280,8 +281,9 @@ def train_set_name(cfg: Any) -> str:
 
 
 def evaluation_sets(cfg: Any) -> dict[str, tuple[list, Any]]:
-    """The maps and env config of each evaluation set: the training map(s), held-out maps, and
-    the Imazu cases of ``budget.eval_imazu_cases``."""
+    """The maps and env config of each evaluation set: the training map(s), held-out maps (and
+    with ``budget.eval_shield_steps`` the same maps with the shield), and the Imazu cases of
+    ``budget.eval_imazu_cases``."""
     budget = cfg.budget
     plain = at_map_starts(cfg)
     jittered = OmegaConf.merge(
@@ -298,6 +300,9 @@ def evaluation_sets(cfg: Any) -> dict[str, tuple[list, Any]]:
     sets = {train_set_name(cfg): (train_maps, jittered)}
     if budget.eval_maps > 0:
         sets[HELD_OUT] = (held_out_maps(cfg.map, budget.eval_maps, budget.eval_map_seed), plain)
+        if budget.get("eval_shield_steps", 0) > 0:  # a config saved before it has none
+            shielded = OmegaConf.merge(plain, {"env": {"shield_steps": budget.eval_shield_steps}})
+            sets[SHIELDED] = (sets[HELD_OUT][0], shielded)
     for case in budget.eval_imazu_cases:
         name = imazu_set_name(case)
         sea = open_water_map(

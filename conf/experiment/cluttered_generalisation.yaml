@@ -4,7 +4,9 @@
 # A touch ends the episode (env.collision=terminate): it costs the -5 and the goal reward too,
 # where under the paper's block the boat sailed on (README, "Generalisation"). The observation is
 # the paper's 19-D: with the default's turn sign the boat bought fewer turns with longer paths
-# (README, "The turn sign in the default observation").
+# (README, "The turn sign in the default observation"). The held-out maps are sailed twice: as
+# the agent steers (held_out), and with the safety shield of 5 steps (held_out_shielded; the
+# horizon picked on validation maps, README "Generalisation with the safety shield").
 #   usv-train +experiment=cluttered_generalisation
 defaults:
   - paper_observation
@@ -16,3 +18,4 @@ env:
 budget:
   stop_when_solved: false  # train the whole budget, judged on the held-out maps
   eval_maps: 50
+  eval_shield_steps: 5
