@@ -15,13 +15,14 @@ from conftest import sandbox_env
 
 from usv_rl import compose
 from usv_rl.apps.table4 import cli
-from usv_rl.evaluation import EVAL_KEYS
+from usv_rl.evaluation import EVAL_KEYS, SHIELDED
 from usv_rl.report import (
     METHODS,
     PAPER_TABLE4,
     aggregate,
     mean_ci95,
     table_markdown,
+    table_metrics,
     write_figures,
     write_tables,
 )
@@ -184,6 +185,36 @@ def test_aggregate_hand_made_runs(hand_runs, tmp_path):
     names = [p.name for p in figures]
     assert names == [FIGURES[0], "figure4_paths_held_out.png", *FIGURES[1:]]
     assert all(p.stat().st_size > 0 for p in figures)
+
+
+def test_the_shielded_held_out_maps_get_a_section_of_their_own(hand_runs, tmp_path):
+    """Runs with budget.eval_shield_steps carry held_out_shielded: its own section, CSV rows and
+    metrics; runs without it (A2C, A* here) are not in it."""
+    for run, success in zip(
+        [r for r in hand_runs if r["method"] == "ddpg"], (1.0, 0.5), strict=True
+    ):
+        shielded = {**record("ddpg", success, 8.0, 90.0, 300.0, 3.0, bound=250.0), "map": SHIELDED}
+        run["eval"][SHIELDED] = {**shielded, "shield_interventions": 2.0 * success}
+        run["lower_bound_m"][SHIELDED] = 250.0
+    table = aggregate(hand_runs)
+    section = table["generalisation_shielded"]
+    assert list(section) == ["ddpg", "lower_bound"]
+    assert section["ddpg"]["success_rate"]["mean"] == pytest.approx(0.75)
+    assert section["ddpg"]["path_ratio"]["mean"] == pytest.approx(1.2)
+    assert section["ddpg"]["shield_interventions"]["mean"] == pytest.approx(1.5)
+    assert section["lower_bound"]["shortest_path_length_m"] == 250.0
+    assert "held_out_shielded" not in table["ddpg"]  # the held-out columns stay unshielded
+    assert table["ddpg"]["held_out_success_rate"]["mean"] == 0.0
+    write_tables(table, tmp_path)
+    md = (tmp_path / "table4.md").read_text()
+    assert "## The same held-out maps, sailed with the safety shield" in md
+    rows = list(csv.DictReader((tmp_path / "table4.csv").open()))
+    ours = {(r["section"], r["method"]) for r in rows if r["source"] == "ours"}
+    assert (SHIELDED, "ddpg") in ours and (SHIELDED, "a2c") not in ours
+    assert table_metrics(table)[f"{SHIELDED}/ddpg/success_rate"] == pytest.approx(0.75)
+    assert "generalisation_shielded" not in aggregate(
+        [r for r in hand_runs if r["method"] != "ddpg"]
+    )
 
 
 # ----------------------------------------------------------------------------------------------

@@ -28,7 +28,7 @@ import numpy as np
 from scipy import stats
 
 from usv_rl.errors import UsvConfigError
-from usv_rl.evaluation import EVAL_KEYS, HELD_OUT, IMAZU_PREFIX
+from usv_rl.evaluation import EVAL_KEYS, HELD_OUT, IMAZU_PREFIX, SHIELDED
 from usv_rl.jsonfile import write_json
 from usv_rl.maps import map_from_dict
 from usv_rl.plots import flows_of, plot_curves, plot_encounter, plot_paths, save_png
@@ -240,6 +240,15 @@ def aggregate(runs: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         for method in held:  # beside the training-map columns
             for key, held_key in HELD_OUT_KEYS.items():
                 table[method][key] = generalisation[method][held_key]
+    shielded = {m: group for m, group in groups.items() if SHIELDED in group[0]["eval"]}
+    if shielded:  # budget.eval_shield_steps: the same held-out maps with the safety shield
+        table["generalisation_shielded"] = {
+            **{m: summarize_method(g, SHIELDED, training=False) for m, g in shielded.items()},
+            "lower_bound": {
+                "map": SHIELDED,
+                "shortest_path_length_m": _lower_bound(ordered, SHIELDED),
+            },
+        }
     imazu_sets = sorted({name for run in ordered for name in run["eval"] if is_imazu(name)})
     if imazu_sets:
         table["imazu"] = {
@@ -355,6 +364,13 @@ def table_markdown(table: Mapping[str, Any]) -> str:
             "",
             *render(table["generalisation"], None),
         ]
+    if "generalisation_shielded" in table:
+        lines += [
+            "",
+            "## The same held-out maps, sailed with the safety shield (budget.eval_shield_steps)",
+            "",
+            *render(table["generalisation_shielded"], None),
+        ]
     if "imazu" in table:
         lines += ["", *imazu_markdown(table)]
     return "\n".join(lines) + "\n"
@@ -395,7 +411,8 @@ def table_rows(table: Mapping[str, Any]) -> list[dict[str, Any]]:
         keys += [key for key, _ in IMAZU_COLUMNS if key not in keys]
     sections = [(name, source, method, runs, metrics)
                 for name, section, paper in (("train_map", table, table["paper"]),
-                                             (HELD_OUT, table.get("generalisation"), None))
+                                             (HELD_OUT, table.get("generalisation"), None),
+                                             (SHIELDED, table.get("generalisation_shielded"), None))
                 if section is not None
                 for source, method, runs, metrics in _section_rows(section, paper)]  # fmt: skip
     for name, entries in table.get("imazu", {}).items():
@@ -529,9 +546,15 @@ def imazu_figures(
 
 
 def table_metrics(table: Mapping[str, Any]) -> dict[str, float]:
-    """Each method's means as flat metrics: ``table4/<method>/<key>`` and ``held_out/...``."""
+    """Each method's means as flat metrics: ``table4/<method>/<key>``, ``held_out/...`` and
+    (with the shield) ``held_out_shielded/...``."""
     metrics = {}
-    for section, prefix in ((table, "table4"), (table.get("generalisation", {}), HELD_OUT)):
+    sections = (
+        (table, "table4"),
+        (table.get("generalisation", {}), HELD_OUT),
+        (table.get("generalisation_shielded", {}), SHIELDED),
+    )
+    for section, prefix in sections:
         for method, entry in section.items():
             if isinstance(entry, Mapping) and "algorithm" in entry:
                 for key, value in entry.items():
