@@ -6,7 +6,7 @@ random maps without the shield and with each horizon asked for, and the table co
 Each checkpoint sails ``--maps`` random maps of its own ``map`` config drawn from ``--map-seed``
 (one greedy episode from each map's start, the best check's policy, as ``usv-evaluate`` does),
 scored by the evaluation's own code. For every horizon: collision-free success, touches,
-stalls, mean path over the bound and turns on the successes, the steps the shield steered a
+stalls, mean path over the bound and turns on the successes, the steps the shield steered an
 episode, and the mean path ratio and turns on the maps that both the unshielded agent and
 the shielded one solve (the same maps, so the shield's cost on paths is not mixed up with the
 harder maps it rescues). Prints a table, writes ``--out`` (JSON) and beside it one picture per

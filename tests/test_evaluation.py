@@ -315,3 +315,11 @@ def test_path_grid_panels_titles_and_marks():
     assert len(crosses) == 1 and crosses[0].get_color() == "red"
     fig = plot_path_grid(maps[:2], paths[:2], ["a", "b"], flows={"current": (0.5, 0.2)})
     assert all(any(isinstance(c, Quiver) for c in ax.collections) for ax in fig.axes)
+    # several paths a panel: each drawn with its label, one legend for the figure
+    pairs = [{"with": p, "without": p[::-1]} for p in paths[:2]]
+    fig = plot_path_grid(maps[:2], pairs, ["a", "b"])
+    for ax in fig.axes:
+        assert {"with", "without"} <= {line.get_label() for line in ax.get_lines()}
+        assert ax.get_legend() is None
+    (legend,) = fig.legends
+    assert {"with", "without"} <= {text.get_text() for text in legend.get_texts()}

@@ -16,11 +16,12 @@ from usv_rl.evaluation import HELD_OUT, SHIELDED, evaluation_sets, run_episodes,
 from usv_rl.geometry import rects_by_side
 from usv_rl.maps import Map
 from usv_rl.rewards import RewardConfig
-from usv_rl.shield import HOLD_COMMANDS, safe_depths, shielded_steer
+from usv_rl.shield import safe_depths, shielded_steer
 
 SIZE = (320.0, 320.0)
 STEP, MAX_TURN_DEG, GOAL_RADIUS = 5.0, 30.0, 5.0
 SAMPLES = 2000  # points per move: 0.0025 cells apart
+HOLDS = (-1.0, 0.0, 1.0)  # the continuations the module's docstring names
 
 
 def oracle_hits(x0, y0, x1, y1, rects) -> bool:
@@ -57,7 +58,7 @@ def oracle_depth(x, y, heading, command, rects, goal, horizon) -> int:
     if oracle_reaches(x, y, x1, y1, goal):
         return horizon
     best = 0
-    for hold in HOLD_COMMANDS:
+    for hold in HOLDS:
         px, py, ph, survived = x1, y1, h1, 1
         for _ in range(horizon - 1):
             nx, ny, nh = move(px, py, ph, hold)
@@ -132,8 +133,6 @@ def test_a_wall_ahead_by_hand():
     wall = [(40.0, 0.0, 60.0, 320.0)]
     got = depths([(30.0, 160.0, 0.0)], [wall], [(300.0, 300.0)], [[0.0, 1.0]], 12)
     assert got.tolist() == [[2, 12]]
-    first = 35 + STEP * math.cos(math.radians(30))
-    assert first < 40 < first + STEP * math.cos(math.radians(60))  # the hand figures above
     x, y, h, goal, sides, padding = tensors([(30.0, 160.0, 0.0)], [wall], [(300.0, 300.0)])
     candidates = torch.linspace(-1, 1, 9)
     steer, intervened = shielded_steer(
@@ -151,11 +150,32 @@ def test_a_wall_ahead_by_hand():
 
 
 def test_the_goal_in_front_of_a_wall_counts_as_safe():
-    """A move that reaches the goal ends the episode: no lookahead past it."""
-    wall = [(40.0, 0.0, 60.0, 320.0)]
-    goal = [(38.0, 160.0)]
-    got = depths([(30.0, 160.0, 0.0)], [wall], goal, [[0.0]], 12)
-    assert got.tolist() == [[12]]
+    """A move that reaches the goal ends the episode: no lookahead past it. In a corridor
+    (y in 156.5..163.5) east-bound at x=20, a wall from x=40: a hard turn from x=25 leaves the
+    corridor on its second move (y 162.5, then 166.8), straight on touches the wall at x=40, so
+    the straight command is 3 moves safe (25, 30, 35); with the goal at x=38 the move 30 -> 35
+    passes within its 5 cells (the first, 20 -> 25, does not), so it is safe for the horizon."""
+    walls = [(40.0, 0.0, 60.0, 320.0), (0.0, 163.5, 320.0, 170.0), (0.0, 150.0, 320.0, 156.5)]
+    boat = [(20.0, 160.0, 0.0)]
+    assert depths(boat, [walls], [(300.0, 300.0)], [[0.0]], 12).tolist() == [[3]]
+    assert depths(boat, [walls], [(38.0, 160.0)], [[0.0]], 12).tolist() == [[12]]
+    # a goal reached on the first move: safe whatever lies beyond it
+    assert depths([(30.0, 160.0, 0.0)], [walls], [(38.0, 160.0)], [[0.0]], 12).tolist() == [[12]]
+
+
+def test_the_speed_shortens_every_move_of_the_lookahead():
+    """distance_cells is per boat. East-bound at x=32, a wall from x=40: at a full step the
+    move to 37 leaves no safe second move (42 straight on, 41.3 turning hard); at half a step
+    34.5, 37 and 39.5 are clear."""
+    wall = [[(40.0, 0.0, 60.0, 320.0)]] * 2
+    x, y, h, goal, sides, padding = tensors([(32.0, 160.0, 0.0)] * 2, wall, [(300.0, 300.0)] * 2)
+    for horizon, want in ((2, [[1], [2]]), (3, [[1], [3]])):
+        got = safe_depths(
+            x, y, h, torch.tensor([[0.0], [0.0]]), torch.tensor([STEP, STEP / 2]),
+            goal=goal, goal_radius_cells=GOAL_RADIUS, sides=sides, padding=padding,
+            size_cells=SIZE, max_turn_rad=math.radians(MAX_TURN_DEG), horizon_steps=horizon,
+        )  # fmt: skip
+        assert got.tolist() == want
 
 
 def test_a_safe_command_is_left_as_it_is():
@@ -195,6 +215,19 @@ def test_the_env_keeps_a_boat_sailing_straight_at_a_wall_off_it(shield_steps):
     else:
         assert td["collisions"].item() > 0
         assert td["shield_interventions"].item() == 0
+
+
+def test_a_partial_reset_clears_the_count_of_the_boat_that_resets_only():
+    env = USVEnv([wall_map()], EnvConfig(shield_steps=12), RewardConfig(), batch_size=2)
+    td = env.reset()
+    for _ in range(30):
+        td["action"] = torch.tensor([[0.0, 1.0]] * 2)
+        td = env.step(td)["next"]
+    before = td["shield_interventions"].tolist()
+    assert min(before) > 0
+    td["_reset"] = torch.tensor([[True], [False]])
+    after = env.reset(td)["shield_interventions"].tolist()
+    assert after == [0, before[1]]
 
 
 def test_the_discrete_action_set_is_shielded_with_its_own_commands():

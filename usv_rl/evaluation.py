@@ -300,7 +300,7 @@ def evaluation_sets(cfg: Any) -> dict[str, tuple[list, Any]]:
     sets = {train_set_name(cfg): (train_maps, jittered)}
     if budget.eval_maps > 0:
         sets[HELD_OUT] = (held_out_maps(cfg.map, budget.eval_maps, budget.eval_map_seed), plain)
-        if budget.get("eval_shield_steps", 0) > 0:  # a config saved before it has none
+        if budget.eval_shield_steps > 0:
             shielded = OmegaConf.merge(plain, {"env": {"shield_steps": budget.eval_shield_steps}})
             sets[SHIELDED] = (sets[HELD_OUT][0], shielded)
     for case in budget.eval_imazu_cases:

@@ -120,7 +120,7 @@ def plot_path_grid(
     cols: int = 5,
 ) -> Figure:
     """One small :func:`plot_paths` panel per map (the first ``max_panels``), each with its path
-    [T, 2] (or several, as a label -> path mapping, with a legend on the first panel) and title;
+    [T, 2] (or several, as a label -> path mapping, with one legend below the panels) and title;
     ``marks``: a point [2] to cross out in red on a panel (a first touch); ``flows`` as
     :func:`plot_paths` draws them, on every panel."""
     n = min(len(maps), max_panels)
@@ -128,20 +128,28 @@ def plot_path_grid(
     rows = -(-n // cols)
     fig = Figure(figsize=(3 * cols, 3 * rows))
     axes = fig.subplots(rows, cols, squeeze=False).ravel()
+    legend = None  # several paths a panel: one legend for the figure, below the panels
     for i in range(n):
         drawn = paths[i] if isinstance(paths[i], Mapping) else {label: paths[i]}
         plot_paths(maps[i], drawn, ax=axes[i], title=titles[i], flows=flows)
         if marks is not None and marks[i] is not None:
             axes[i].plot(*marks[i], "x", color="red", ms=12, mew=3)
-        if i > 0 or len(drawn) == 1:
-            axes[i].legend().remove()
+        if i == 0 and len(drawn) > 1:
+            legend = axes[0].get_legend_handles_labels()
+        axes[i].legend().remove()
         axes[i].set_xlabel("")
         axes[i].set_ylabel("")
     for ax in axes[n:]:
         ax.set_visible(False)
     if suptitle:
         fig.suptitle(suptitle)
-    fig.tight_layout(rect=(0, 0, 1, 1 - 0.35 / (3 * rows)) if suptitle else None)  # 0.35 in on top
+    strip = 0.35 / (3 * rows)  # 0.35 in of the figure's height, for the title or the legend
+    if legend is not None:
+        fig.legend(*legend, loc="lower center", ncol=len(legend[1]), fontsize="small")
+    if suptitle or legend is not None:
+        fig.tight_layout(rect=(0, strip if legend else 0, 1, 1 - strip if suptitle else 1))
+    else:
+        fig.tight_layout()
     return fig
 
 

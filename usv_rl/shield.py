@@ -9,7 +9,10 @@ collides has depth 0. The policy's command is kept where no candidate is safer; 
 candidate closest to it is sailed. Twelve steps of a 30-degree hard turn close a circle, so with
 ``horizon_steps=12`` a boat that can keep turning one way without a touch can always loiter.
 
-Target ships are not looked at: the shield knows the rectangles and the border only.
+Target ships are not looked at: the shield knows the rectangles and the border only. It never
+changes the speed command: with ``env.speed_control`` every move of the lookahead is as long as
+the step's own. A lookahead of a few steps is not a guarantee: a boat can still sail into a
+pocket that no candidate gets out of within the horizon, and there it touches or stalls.
 """
 
 from __future__ import annotations
@@ -18,14 +21,15 @@ import math
 
 import torch
 
+from usv_rl.dynamics import wrap_angle
 from usv_rl.geometry import segment_hits_sides, segment_point_distance
 
 HOLD_COMMANDS = (-1.0, 0.0, 1.0)  # the continuations: hard one way, straight on, hard the other
 
 
 def _moves(x, y, heading, steer, distance_cells, max_turn_rad):
-    """One kinematic move of every row: the new x, y and heading."""
-    heading = heading + steer * max_turn_rad
+    """One kinematic move of every row, as ``dynamics.kinematic_step`` makes it: x, y, heading."""
+    heading = wrap_angle(heading + steer * max_turn_rad)
     return x + distance_cells * torch.cos(heading), y + distance_cells * torch.sin(heading), heading
 
 
