@@ -17,6 +17,7 @@ from usv_rl.geometry import rects_by_side
 from usv_rl.maps import Map
 from usv_rl.rewards import RewardConfig
 from usv_rl.shield import safe_depths, shielded_steer
+from usv_rl.training import record_line
 
 SIZE = (320.0, 320.0)
 STEP, MAX_TURN_DEG, GOAL_RADIUS = 5.0, 30.0, 5.0
@@ -272,3 +273,10 @@ def test_the_final_evaluation_adds_the_shielded_held_out_set():
 def test_the_shielded_evaluation_needs_the_kinematic_step():
     with pytest.raises(UsvConfigError, match="budget.eval_shield_steps: 5 needs env.dynamics"):
         make_env(compose(["env=fossen3dof", "budget.eval_shield_steps=5"]))
+
+
+def test_the_printed_line_says_how_often_the_shield_steered():
+    record = {"success_rate": 1.0, "reach_rate": 1.0, "path_length_m": 250.0, "turns": 2.0}
+    assert "shield" not in record_line(record)
+    line = record_line({**record, "shield_interventions": 1.5})
+    assert line.endswith("shield steered 1.50 steps an episode")

@@ -460,7 +460,8 @@ def greedy_line(record: dict[str, Any], frames: int) -> str:
 
 def record_line(record: dict[str, Any]) -> str:
     """Success (collision-free) and reach rates, mean path length and ratio, turns of an
-    eval.json record (and with traffic its vessel-collision rate and closest approach)."""
+    eval.json record (and with traffic its vessel-collision rate and closest approach; with the
+    safety shield the steps it steered an episode)."""
     path, ratio, turns = record["path_length_m"], record.get("path_ratio"), record["turns"]
     path_text = "-" if path is None else f"{path:.0f} m"
     if path is not None and ratio is not None:
@@ -474,6 +475,8 @@ def record_line(record: dict[str, Any]) -> str:
         line += f", vessel collisions {record['vessel_collision_rate']:.2f}"
         if record["min_separation_cells"] is not None:  # None: no ship in any episode
             line += f", closest approach {record['min_separation_cells']:.1f} cells"
+    if "shield_interventions" in record:  # env.shield_steps
+        line += f", shield steered {record['shield_interventions']:.2f} steps an episode"
     return line
 
 
