@@ -3,6 +3,7 @@ collisions are found by sampling points densely along each segment, not by the s
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import random
 
@@ -10,6 +11,7 @@ import pytest
 import torch
 
 from usv_rl import compose, make_env
+from usv_rl.dynamics import KinematicParams
 from usv_rl.env import EnvConfig, USVEnv
 from usv_rl.errors import UsvConfigError
 from usv_rl.evaluation import HELD_OUT, SHIELDED, evaluation_sets, run_episodes, summarize
@@ -21,6 +23,7 @@ from usv_rl.training import record_line
 
 SIZE = (320.0, 320.0)
 STEP, MAX_TURN_DEG, GOAL_RADIUS = 5.0, 30.0, 5.0
+PARAMS = KinematicParams(max_turn_deg=MAX_TURN_DEG, step_cells=STEP)
 SAMPLES = 2000  # points per move: 0.0025 cells apart
 HOLDS = (-1.0, 0.0, 1.0)  # the continuations the module's docstring names
 
@@ -75,7 +78,7 @@ def oracle_depth(x, y, heading, command, rects, goal, horizon) -> int:
 
 
 def tensors(boats, rects_per_boat, goals):
-    """Rows x, y, heading [N], goal [N, 2] and the side-major rectangles of each boat."""
+    """Positions [N, 2], headings [N], goals [N, 2] and the side-major rectangles of each boat."""
     k = max(len(r) for r in rects_per_boat)
     rects = torch.zeros(len(boats), k, 4)
     mask = torch.zeros(len(boats), k, dtype=torch.bool)
@@ -83,16 +86,16 @@ def tensors(boats, rects_per_boat, goals):
         for j, r in enumerate(rs):
             rects[i, j], mask[i, j] = torch.tensor(r), True
     sides, padding = rects_by_side(rects, mask)
-    x, y, h = (torch.tensor(col, dtype=torch.float32) for col in zip(*boats, strict=True))
-    return x, y, h, torch.tensor(goals, dtype=torch.float32), sides, padding
+    boats = torch.tensor(boats, dtype=torch.float32)
+    return boats[:, :2], boats[:, 2], torch.tensor(goals, dtype=torch.float32), sides, padding
 
 
 def depths(boats, rects_per_boat, goals, commands, horizon):
-    x, y, h, goal, sides, padding = tensors(boats, rects_per_boat, goals)
+    p, h, goal, sides, padding = tensors(boats, rects_per_boat, goals)
     return safe_depths(
-        x, y, h, torch.tensor(commands, dtype=torch.float32), torch.full_like(x, STEP),
+        p, h, torch.tensor(commands, dtype=torch.float32), None, params=PARAMS,
         goal=goal, goal_radius_cells=GOAL_RADIUS, sides=sides, padding=padding,
-        size_cells=SIZE, max_turn_rad=math.radians(MAX_TURN_DEG), horizon_steps=horizon,
+        size_cells=SIZE, horizon_steps=horizon,
     )  # fmt: skip
 
 
@@ -134,12 +137,12 @@ def test_a_wall_ahead_by_hand():
     wall = [(40.0, 0.0, 60.0, 320.0)]
     got = depths([(30.0, 160.0, 0.0)], [wall], [(300.0, 300.0)], [[0.0, 1.0]], 12)
     assert got.tolist() == [[2, 12]]
-    x, y, h, goal, sides, padding = tensors([(30.0, 160.0, 0.0)], [wall], [(300.0, 300.0)])
+    p, h, goal, sides, padding = tensors([(30.0, 160.0, 0.0)], [wall], [(300.0, 300.0)])
     candidates = torch.linspace(-1, 1, 9)
     steer, intervened = shielded_steer(
-        x, y, h, torch.tensor([0.0]), torch.tensor([STEP]), candidates=candidates, goal=goal,
+        p, h, torch.tensor([0.0]), None, params=PARAMS, candidates=candidates, goal=goal,
         goal_radius_cells=GOAL_RADIUS, sides=sides, padding=padding, size_cells=SIZE,
-        max_turn_deg=MAX_TURN_DEG, horizon_steps=12,
+        horizon_steps=12,
     )  # fmt: skip
     # the oracle's depths of the candidates: the closest to 0 among the safest is sailed
     want = [
@@ -165,30 +168,31 @@ def test_the_goal_in_front_of_a_wall_counts_as_safe():
 
 
 def test_the_speed_shortens_every_move_of_the_lookahead():
-    """distance_cells is per boat. East-bound at x=32, a wall from x=40: at a full step the
-    move to 37 leaves no safe second move (42 straight on, 41.3 turning hard); at half a step
-    34.5, 37 and 39.5 are clear."""
+    """The speed is per boat. East-bound at x=32, a wall from x=40: at full speed the move to 37
+    leaves no safe second move (42 straight on, 41.3 turning hard); at half a step (the slowest
+    speed, at a minimum fraction of 0.5) 34.5, 37 and 39.5 are clear."""
     wall = [[(40.0, 0.0, 60.0, 320.0)]] * 2
-    x, y, h, goal, sides, padding = tensors([(32.0, 160.0, 0.0)] * 2, wall, [(300.0, 300.0)] * 2)
+    p, h, goal, sides, padding = tensors([(32.0, 160.0, 0.0)] * 2, wall, [(300.0, 300.0)] * 2)
+    half = dataclasses.replace(PARAMS, min_speed_fraction=0.5)
     for horizon, want in ((2, [[1], [2]]), (3, [[1], [3]])):
         got = safe_depths(
-            x, y, h, torch.tensor([[0.0], [0.0]]), torch.tensor([STEP, STEP / 2]),
+            p, h, torch.tensor([[0.0], [0.0]]), torch.tensor([1.0, -1.0]), params=half,
             goal=goal, goal_radius_cells=GOAL_RADIUS, sides=sides, padding=padding,
-            size_cells=SIZE, max_turn_rad=math.radians(MAX_TURN_DEG), horizon_steps=horizon,
+            size_cells=SIZE, horizon_steps=horizon,
         )  # fmt: skip
         assert got.tolist() == want
 
 
 def test_a_safe_command_is_left_as_it_is():
     """In open water every command is safe: the policy's own is sailed, no intervention."""
-    x, y, h, goal, sides, padding = tensors(
+    p, h, goal, sides, padding = tensors(
         [(160.0, 160.0, 0.3)] * 3, [[(10.0, 10.0, 12.0, 12.0)]] * 3, [(300.0, 300.0)] * 3
     )
     proposal = torch.tensor([0.137, -0.9, 1.0])
     steer, intervened = shielded_steer(
-        x, y, h, proposal, torch.full_like(x, STEP), candidates=torch.linspace(-1, 1, 9),
+        p, h, proposal, None, params=PARAMS, candidates=torch.linspace(-1, 1, 9),
         goal=goal, goal_radius_cells=GOAL_RADIUS, sides=sides, padding=padding,
-        size_cells=SIZE, max_turn_deg=MAX_TURN_DEG, horizon_steps=12,
+        size_cells=SIZE, horizon_steps=12,
     )  # fmt: skip
     assert steer.tolist() == proposal.tolist()
     assert not intervened.any()

@@ -42,7 +42,6 @@ from usv_rl.dynamics import (
     flow_velocities,
     fossen_step,
     fossen_step_to_refs,
-    speed_fraction,
     wrap_angle,
 )
 from usv_rl.errors import UsvConfigError
@@ -701,7 +700,7 @@ class USVEnv(EnvBase):
             route = tuple(table[self.map_index] for table in self._pool_route)
         if cfg.dynamics == Dynamics.kinematic:
             if cfg.shield_steps > 0:
-                steer = self._shielded(x0, y0, steer, speed)
+                steer = self._shielded(steer, speed)
             new = self._kinematic_outcome(x0, y0, self._heading, steer, speed, *rest, route=route)
         else:
             eta = torch.cat([self._position * self.cell_size_m, self._heading[:, None]], dim=-1)
@@ -745,20 +744,14 @@ class USVEnv(EnvBase):
         )
         return out
 
-    def _shielded(
-        self, x: torch.Tensor, y: torch.Tensor, steer: torch.Tensor, speed: torch.Tensor | None
-    ) -> torch.Tensor:
+    def _shielded(self, steer: torch.Tensor, speed: torch.Tensor | None) -> torch.Tensor:
         """The steering the shield lets each boat sail (``env.shield_steps``), counting changes."""
-        params = self.env_cfg.kinematic
-        distance = torch.full_like(x, params.step_cells)
-        if speed is not None:
-            distance = distance * speed_fraction(speed, params.min_speed_fraction)
         steer, intervened = shielded_steer(
-            x, y, self._heading, steer, distance,
-            candidates=self._shield_candidates, goal=self._goal,
+            self._position, self._heading, steer, speed,
+            params=self.env_cfg.kinematic, candidates=self._shield_candidates, goal=self._goal,
             goal_radius_cells=self.env_cfg.goal_radius_cells, sides=self._sides,
             padding=self._padding, size_cells=self.map_size_cells,
-            max_turn_deg=params.max_turn_deg, horizon_steps=self.env_cfg.shield_steps,
+            horizon_steps=self.env_cfg.shield_steps,
         )  # fmt: skip
         self._shield_interventions = self._shield_interventions + intervened.long()
         return steer

@@ -335,6 +335,22 @@ def segment_hits_sides(
     return margin.amin(dim=0) <= 0
 
 
+def move_collides(
+    x0: torch.Tensor,
+    y0: torch.Tensor,
+    x1: torch.Tensor,
+    y1: torch.Tensor,
+    sides: torch.Tensor,
+    padding: torch.Tensor,
+    width: float,
+    height: float,
+) -> torch.Tensor:
+    """Bool [N]: the move x0, y0 -> x1, y1 (rows [N]) ends outside the closed map [0, W] x [0, H]
+    or meets a rectangle (`rects_by_side` sides): an env step's collision."""
+    outside = (x1 < 0) | (y1 < 0) | (x1 > width) | (y1 > height)
+    return outside | segment_hits_sides(x0, y0, x1, y1, sides, padding)
+
+
 def points_in_rects(
     p: torch.Tensor, rects: torch.Tensor, mask: torch.Tensor, inflate: float = 0.0
 ) -> torch.Tensor:

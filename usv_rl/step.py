@@ -16,7 +16,7 @@ from usv_rl.geometry import (
     beam_lines,
     beam_ranges,
     clearance_from_sides,
-    segment_hits_sides,
+    move_collides,
     segment_point_distance,
 )
 from usv_rl.rewards import (
@@ -80,8 +80,7 @@ def make_step_functions(
     def outcome(x0, y0, x1, y1, new_heading, heading_change, travelled_m, goal, sides, padding,
                 last_turn_direction, path_length_m, turns, collisions, reached_goal,
                 ship0=None, ship1=None, ship_mask=None, route=None):  # fmt: skip
-        outside = (x1 < 0) | (y1 < 0) | (x1 > width) | (y1 > height)
-        collided = outside | segment_hits_sides(x0, y0, x1, y1, sides, padding)
+        collided = move_collides(x0, y0, x1, y1, sides, padding, width, height)
         if block_on_collision:  # the move is undone; the heading change stays
             x1, y1 = torch.where(collided, x0, x1), torch.where(collided, y0, y1)
             travelled_m = torch.where(collided, torch.zeros_like(travelled_m), travelled_m)
