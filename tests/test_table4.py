@@ -6,10 +6,12 @@ from __future__ import annotations
 import csv
 import json
 import math
+import shutil
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 from conftest import sandbox_env
 
@@ -26,7 +28,7 @@ from usv_rl.report import (
     write_figures,
     write_tables,
 )
-from usv_rl.runs import make_run
+from usv_rl.runs import RUN_FILE, dir_runs, fill_paths, make_run
 
 # Its tests share slow fixtures: one pytest-xdist worker runs them all.
 pytestmark = pytest.mark.xdist_group("sweeps")
@@ -36,6 +38,7 @@ NUMERIC_KEYS = [key for key in EVAL_KEYS if key not in ("algorithm", "map")]
 # Student-t quantiles t(0.975, df) from a printed table (df = 1, 2).
 T_975 = {1: 12.706204736174707, 2: 4.302652729749464}
 FIGURES = ("figure4_paths.png", "figure5_rewards.png", "figure6_cumulative_steps.png")
+GRID_FIGURE = "figure4_paths_held_out_maps.png"  # Figure 4 on each held-out map
 EXAMPLE_MAP = json.loads((REPO / "tests" / "data" / "map_example.json").read_text())
 
 
@@ -185,6 +188,12 @@ def test_aggregate_hand_made_runs(hand_runs, tmp_path):
     names = [p.name for p in figures]
     assert names == [FIGURES[0], "figure4_paths_held_out.png", *FIGURES[1:]]
     assert all(p.stat().st_size > 0 for p in figures)
+    # runs that carry a path on each held-out map also get the grid of those maps
+    for run in hand_runs:
+        run["grid_maps"] = {"held_out": [EXAMPLE_MAP, EXAMPLE_MAP]}
+        run["grid_paths"] = {"held_out": [[[4.5, 4.5], [30.0, 35.0]], [[4.5, 4.5], [58.0, 40.0]]]}
+    names = [p.name for p in write_figures(hand_runs, tmp_path, smooth=2)]
+    assert names == [FIGURES[0], "figure4_paths_held_out.png", GRID_FIGURE, *FIGURES[1:]]
 
 
 def test_the_shielded_held_out_maps_get_a_section_of_their_own(hand_runs, tmp_path):
@@ -258,6 +267,22 @@ def test_quick_run_writes_table_and_figures(quick_run):
     assert "Traceback" not in result.stderr
 
 
+def test_quick_run_draws_every_method_on_each_held_out_map(quick_run):
+    """Each run carries its path on every held-out map: boat i sails map i, from that map's
+    start; the first is the path of the one-map Figure 4 rollout."""
+    _, out, _ = quick_run
+    assert (out / GRID_FIGURE).is_file()
+    for method in ("ddpg", "astar"):
+        run = json.loads((out / method / "seed0" / "table4_run.json").read_text())
+        maps, grid = run["grid_maps"]["held_out"], run["grid_paths"]["held_out"]
+        assert len(maps) == len(grid) == 2  # preset=quick: 2 held-out maps
+        assert maps[0] == run["maps"]["held_out"] and maps[0] != maps[1]
+        for m, path in zip(maps, grid, strict=True):
+            assert path[0] == pytest.approx(m["start"])
+        np.testing.assert_allclose(grid[0], run["paths"]["held_out"], atol=1e-4)
+        assert "paper" not in run["grid_paths"]  # one map: Figure 4 alone
+
+
 def test_quick_run_rows_carry_held_out_success_and_path_ratio(quick_run):
     _, out, _ = quick_run
     table = json.loads((out / "table4.json").read_text())
@@ -293,6 +318,27 @@ def test_from_sweep_reproduces_the_table(quick_run, monkeypatch):
         assert (again / name).read_text() == (out / name).read_text(), name
     for name in FIGURES:
         assert (again / name).is_file()
+
+
+def test_an_older_tables_runs_get_their_grid_paths_again(quick_run, tmp_path):
+    """Run records written before the grid (no grid_maps, no grid_paths): from_sweep rolls the
+    learners' out from their checkpoints and plans A* again, to the same paths."""
+    _, out, _ = quick_run
+    older = tmp_path / "older"
+    shutil.copytree(out, older)
+    originals = {}
+    for run_file in older.rglob(RUN_FILE):
+        run = json.loads(run_file.read_text())
+        originals[(run["method"], run["seed"])] = run.pop("grid_paths")
+        del run["grid_maps"]
+        run_file.write_text(json.dumps(run))
+    runs = dir_runs(older)
+    fill_paths(runs)
+    assert len(runs) == len(originals) == 5  # ddpg and a2c seeds 0 and 1, A*
+    for run in runs:
+        grid, first_grid = run["grid_paths"]["held_out"], originals[run["method"], run["seed"]]
+        for again, first in zip(grid, first_grid["held_out"], strict=True):
+            np.testing.assert_allclose(again, first, atol=1e-4)
 
 
 # ----------------------------------------------------------------------------------------------

@@ -31,7 +31,14 @@ from usv_rl.errors import UsvConfigError
 from usv_rl.evaluation import EVAL_KEYS, HELD_OUT, IMAZU_PREFIX, SHIELDED
 from usv_rl.jsonfile import write_json
 from usv_rl.maps import map_from_dict
-from usv_rl.plots import flows_of, plot_curves, plot_encounter, plot_paths, save_png
+from usv_rl.plots import (
+    flows_of,
+    plot_curves,
+    plot_encounter,
+    plot_path_grid,
+    plot_paths,
+    save_png,
+)
 
 
 class Method(StrEnum):
@@ -461,9 +468,10 @@ def _figure_run(group: Sequence[dict[str, Any]], set_name: str) -> dict[str, Any
 
 
 def write_figures(runs: Sequence[dict[str, Any]], out_dir: str | Path, smooth: int) -> list[Path]:
-    """Figure 4 (paths on the training map, and on the first held-out map), 5 (reward per
-    training episode) and 6 (cumulative env steps), as PNGs in ``out_dir``. Figure 4 shows the
-    paths the runs carry (``run["paths"]``)."""
+    """Figure 4 (paths on the training map, on the first held-out map and, as a grid, on each
+    map of every set of several maps), 5 (reward per training episode) and 6 (cumulative env
+    steps), as PNGs in ``out_dir``. Figure 4 shows the paths the runs carry (``run["paths"]``,
+    ``run["grid_paths"]``)."""
     out_dir = Path(out_dir)
     groups = group_runs(runs)
     written = []
@@ -490,6 +498,7 @@ def write_figures(runs: Sequence[dict[str, Any]], out_dir: str | Path, smooth: i
                 flows=flows_of((first.get("config") or {}).get("env")),
             )
             written.append(save_png(fig, out_dir / file_name))
+    written += grid_figures(groups, first, out_dir)
     written += imazu_figures(groups, first, out_dir)
     histories = {
         method: [run["history"] for run in group]
@@ -513,6 +522,36 @@ def write_figures(runs: Sequence[dict[str, Any]], out_dir: str | Path, smooth: i
         title="Figure 6: cumulative env steps over training episodes",
     )
     written.append(save_png(fig6, out_dir / "figure6_cumulative_steps.png"))
+    return written
+
+
+def grid_figures(
+    groups: Mapping[str, Sequence[dict[str, Any]]], first: Mapping[str, Any], out_dir: Path
+) -> list[Path]:
+    """Figure 4 on every map of each set of several maps (``figure4_paths_<set>_maps.png``):
+    one panel a map, each method's path from its Figure-4 run."""
+    written = []
+    for set_name, map_dicts in (first.get("grid_maps") or {}).items():
+        per_map: list[dict[str, np.ndarray]] = [{} for _ in map_dicts]
+        for method, group in groups.items():
+            run = _figure_run(group, set_name)
+            grid = (run or {}).get("grid_paths", {}).get(set_name)
+            if grid is None or run.get("grid_maps", {}).get(set_name) != map_dicts:
+                continue
+            for drawn, path in zip(per_map, grid, strict=True):
+                drawn[method] = np.asarray(path)
+        if not any(per_map):
+            continue
+        maps = [map_from_dict(d, where=f"{set_name} map {i}") for i, d in enumerate(map_dicts)]
+        fig = plot_path_grid(
+            maps,
+            per_map,
+            [f"map {i}" for i in range(len(maps))],
+            suptitle=f"Figure 4 on the {set_name.replace('_', '-')} maps",
+            flows=flows_of((first.get("config") or {}).get("env")),
+            max_panels=len(maps),
+        )
+        written.append(save_png(fig, out_dir / f"figure4_paths_{set_name}_maps.png"))
     return written
 
 

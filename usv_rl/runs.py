@@ -22,6 +22,7 @@ from usv_rl.env import at_map_starts, make_env
 from usv_rl.errors import UsvConfigError
 from usv_rl.evaluation import HELD_OUT, episode_bounds_m, evaluation_sets, run_episodes
 from usv_rl.jsonfile import plain
+from usv_rl.maps import Map
 from usv_rl.planners.sailing import plan_and_sail
 from usv_rl.report import LEARNERS, Method, training_summary
 from usv_rl.saved_config import read_saved_config
@@ -30,6 +31,7 @@ from usv_rl.training import train
 
 RUN_FILE = "table4_run.json"
 HISTORY_KEYS = ("episode_reward", "step_count")  # what Figures 5 and 6 plot
+GRID_MAPS = 20  # maps of a set of several (held-out) on which Figure 4's grid draws paths
 # Top-level keys of a usv-table4 config that say which runs to make, not what a run does.
 BOOKKEEPING_KEYS = (
     "methods", "traffic_methods", "seeds", "smooth", "algo_options", "out_dir", "from_sweep",
@@ -43,19 +45,24 @@ def container(cfg: Any) -> Any:
     return plain(OmegaConf.to_container(cfg, resolve=True, enum_to_str=True))
 
 
-def set_info(cfg: Any) -> tuple[dict[str, Any], dict[str, float | None]]:
-    """Per evaluation set of ``cfg``: its first map (a dict), and the shortest-path lower bound
-    (m): the exact shortest length averaged over the set's episodes (cached per map config)."""
+def set_info(
+    cfg: Any,
+) -> tuple[dict[str, Any], dict[str, list[dict[str, Any]]], dict[str, float | None]]:
+    """Per evaluation set of ``cfg``: its first map (a dict), the first :data:`GRID_MAPS` maps
+    of the sets of several maps, and the shortest-path lower bound (m): the exact shortest
+    length averaged over the set's episodes (cached per map config)."""
     key = json.dumps([container(cfg.map), container(cfg.budget)], sort_keys=True)
     if key in _SET_INFO:
         return _SET_INFO[key]
-    first_maps, bounds = {}, {}
+    first_maps, grid_maps, bounds = {}, {}, {}
     for name, (maps, _) in evaluation_sets(cfg).items():
         first_maps[name] = maps[0].to_dict()
+        if grid := grid_of(maps):
+            grid_maps[name] = [m.to_dict() for m in grid]
         lengths = episode_bounds_m(maps, len(maps), float(cfg.map.clearance_cells))
         bounds[name] = float(lengths.mean()) if np.isfinite(lengths).all() else None
-    _SET_INFO[key] = (first_maps, bounds)
-    return first_maps, bounds
+    _SET_INFO[key] = (first_maps, grid_maps, bounds)
+    return first_maps, grid_maps, bounds
 
 
 def figure_cfg(cfg: Any) -> Any:
@@ -65,9 +72,12 @@ def figure_cfg(cfg: Any) -> Any:
     return OmegaConf.merge(at_map_starts(cfg), {"env": still, "device": "cpu"})
 
 
-def greedy_paths(cfg: Any, checkpoint: Path) -> tuple[dict[str, Any], dict[str, Any]]:
-    """The trained agent's greedy path (cells) on the first map of every evaluation set, and
-    the target ships' tracks of the sets that have traffic (see :func:`add_episode`)."""
+def greedy_paths(
+    cfg: Any, checkpoint: Path
+) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:
+    """The trained agent's greedy path (cells) on the first map of every evaluation set, the
+    target ships' tracks of the sets that have traffic (see :func:`add_episode`), and its path
+    on each of the first :data:`GRID_MAPS` maps of the sets of several maps."""
     sets = evaluation_sets(cfg)
     some_map = [next(iter(sets.values()))[0][0]]  # the agent's env needs no whole random pool
     agent = make_agent(
@@ -77,10 +87,33 @@ def greedy_paths(cfg: Any, checkpoint: Path) -> tuple[dict[str, Any], dict[str, 
     restore_evaluated_policy(agent, state, checkpoint, cfg.budget.keep_best)
     paths: dict[str, Any] = {}
     ship_tracks: dict[str, Any] = {}
+    grid_paths: dict[str, Any] = {}
     for name, (maps, set_cfg) in sets.items():
         env = make_env(figure_cfg(set_cfg), batch_size=1, maps=maps[:1], seed=cfg.seed)
         add_episode(paths, ship_tracks, name, run_episodes(env, agent.greedy_policy))
-    return paths, ship_tracks
+        if grid := grid_of(maps):
+            env = make_env(figure_cfg(set_cfg), batch_size=len(grid), maps=grid, seed=cfg.seed)
+            grid_paths[name] = tracks(run_episodes(env, agent.greedy_policy))
+    return paths, ship_tracks, grid_paths
+
+
+def grid_of(maps: Sequence[Map]) -> list[Map]:
+    """The first :data:`GRID_MAPS` distinct maps of a set; none where it has one map (the paper
+    map's jittered episodes)."""
+    grid, seen = [], []
+    for m in maps:
+        as_dict = m.to_dict()
+        if as_dict not in seen:
+            seen.append(as_dict)
+            grid.append(m)
+        if len(grid) == GRID_MAPS:
+            break
+    return grid if len(grid) > 1 else []
+
+
+def tracks(per_boat: dict[str, Any]) -> list[Any]:
+    """Every episode's own track [T, 2] of ``per_boat``, as lists."""
+    return [np.asarray(track).tolist() for track in per_boat["trajectories"]]
 
 
 def add_episode(
@@ -97,15 +130,27 @@ def add_episode(
 
 
 def fill_paths(runs: Sequence[dict[str, Any]]) -> None:
-    """Roll out the Figure-4 paths a run read from a sweep lacks, from its checkpoint."""
+    """Roll out the Figure-4 paths, and the grid's, that a run read from a sweep or an older
+    table lacks: a learner's from its checkpoint, A*'s by planning it again."""
     for run in runs:
-        checkpoint, config = run.get("checkpoint"), run.get("config")
-        if set(run["maps"]) <= set(run["paths"]) or not checkpoint or config is None:
+        config = run.get("config")
+        if config is None:
             continue
-        if Path(checkpoint).is_file():
-            paths, ship_tracks = greedy_paths(read_saved_config(config), Path(checkpoint))
-            run["paths"].update(paths)
-            run.setdefault("ship_tracks", {}).update(ship_tracks)
+        cfg = read_saved_config(config)
+        run.setdefault("grid_maps", set_info(cfg)[1])
+        has_grids = set(run["grid_maps"]) <= set(run.get("grid_paths", {}))
+        if set(run["maps"]) <= set(run["paths"]) and has_grids:
+            continue
+        checkpoint = run.get("checkpoint")
+        if run["method"] not in LEARNERS:
+            paths, ship_tracks, grid_paths = astar_paths(cfg, run["method"])
+        elif checkpoint and Path(checkpoint).is_file():
+            paths, ship_tracks, grid_paths = greedy_paths(cfg, Path(checkpoint))
+        else:
+            continue
+        run["paths"].update(paths)
+        run.setdefault("ship_tracks", {}).update(ship_tracks)
+        run.setdefault("grid_paths", {}).update(grid_paths)
 
 
 def make_run(
@@ -124,7 +169,7 @@ def make_run(
     gives the maps of Figure 4 and the shortest-path lower bounds.
     """
     history = {key: list((history or {}).get(key, [])) for key in HISTORY_KEYS}
-    maps, bounds = set_info(cfg) if cfg is not None else ({}, {})
+    maps, grid_maps, bounds = set_info(cfg) if cfg is not None else ({}, {}, {})
     run = {
         "method": method,
         "seed": int(seed),
@@ -134,6 +179,7 @@ def make_run(
         "history": history,
         "paths": dict(paths or {}),
         "maps": maps,
+        "grid_maps": grid_maps,
         "lower_bound_m": bounds,
         "config": container(cfg) if cfg is not None else None,
         **extra,
@@ -144,7 +190,7 @@ def make_run(
 def learner_run(cfg: Any, run_dir: Path, overrides: Sequence[str]) -> dict[str, Any]:
     """Train one learner seed in ``run_dir`` and build its run record."""
     result = train(cfg, run_dir, overrides)
-    paths, ship_tracks = greedy_paths(cfg, result.run_dir / CHECKPOINT_NAME)
+    paths, ship_tracks, grid_paths = greedy_paths(cfg, result.run_dir / CHECKPOINT_NAME)
     return make_run(
         cfg.algo.name,
         cfg.seed,
@@ -153,6 +199,7 @@ def learner_run(cfg: Any, run_dir: Path, overrides: Sequence[str]) -> dict[str, 
         history=result.history,
         paths=paths,
         ship_tracks=ship_tracks,
+        grid_paths=grid_paths,
         run_id=result.run_id,
     )
 
@@ -160,15 +207,41 @@ def learner_run(cfg: Any, run_dir: Path, overrides: Sequence[str]) -> dict[str, 
 def astar_run(cfg: Any, method: str = Method.astar) -> dict[str, Any]:
     """Plan A* on every evaluation set's maps and sail it with the LOS follower; for
     ``astar_vo`` with velocity-obstacle avoidance of the target ships on top."""
-    avoidance = {"enabled": method == Method.astar_vo}
-    astar = OmegaConf.merge(cfg, {"planner": {"name": "astar", "avoidance": avoidance}})
-    records, paths, ship_tracks = {}, {}, {}
+    astar = astar_cfg(cfg, method)
+    records = {}
     for name, (maps, set_cfg) in evaluation_sets(astar).items():
         record, _, _ = plan_and_sail(set_cfg, maps=maps)
         records[name] = {**record, "algorithm": method}
+    paths, ship_tracks, grid_paths = astar_paths(cfg, method)
+    return make_run(
+        method,
+        cfg.seed,
+        records,
+        cfg=cfg,
+        paths=paths,
+        ship_tracks=ship_tracks,
+        grid_paths=grid_paths,
+    )
+
+
+def astar_cfg(cfg: Any, method: str) -> Any:
+    """``cfg`` with the A* planner, and velocity-obstacle avoidance for ``astar_vo``."""
+    avoidance = {"enabled": method == Method.astar_vo}
+    return OmegaConf.merge(cfg, {"planner": {"name": "astar", "avoidance": avoidance}})
+
+
+def astar_paths(cfg: Any, method: str) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:
+    """A*'s sailed paths as :func:`greedy_paths` gives a learner's."""
+    paths: dict[str, Any] = {}
+    ship_tracks: dict[str, Any] = {}
+    grid_paths: dict[str, Any] = {}
+    for name, (maps, set_cfg) in evaluation_sets(astar_cfg(cfg, method)).items():
         _, per_boat, _ = plan_and_sail(figure_cfg(set_cfg), maps=maps[:1])
         add_episode(paths, ship_tracks, name, per_boat)
-    return make_run(method, cfg.seed, records, cfg=cfg, paths=paths, ship_tracks=ship_tracks)
+        if grid := grid_of(maps):
+            _, per_boat, _ = plan_and_sail(figure_cfg(set_cfg), maps=grid)
+            grid_paths[name] = tracks(per_boat)
+    return paths, ship_tracks, grid_paths
 
 
 def identity(config: Any) -> Any:
@@ -210,6 +283,9 @@ def dir_runs(root: Path) -> list[dict[str, Any]]:
     """Every run under ``root``: ``table4_run.json`` files, and job folders without one."""
     run_files = sorted(root.rglob(RUN_FILE))
     runs = [json.loads(path.read_text()) for path in run_files]
+    for path, run in zip(run_files, runs, strict=True):  # a table's learner runs keep theirs
+        if (path.parent / CHECKPOINT_NAME).is_file():
+            run.setdefault("checkpoint", str(path.parent / CHECKPOINT_NAME))
     covered = {path.parent for path in run_files}
     for eval_path in sorted(root.rglob("eval.json")):
         job = eval_path.parent
