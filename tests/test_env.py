@@ -17,7 +17,7 @@ from usv_rl.env import EnvConfig, USVEnv
 from usv_rl.errors import UsvConfigError
 from usv_rl.geometry import cast_rays
 from usv_rl.maps import Map
-from usv_rl.rewards import REWARD_TERMS, RewardConfig, reward_sum
+from usv_rl.rewards import ADDED_AFTER, REWARD_TERMS, RewardConfig, reward_sum
 
 PAPER_REWARD = RewardConfig(
     name="paper",
@@ -163,14 +163,14 @@ def test_clearance_term_is_off_by_default():
 
 def test_reward_without_clearance_sums_as_before_it_existed():
     """At weight 0 the reward is bitwise the stacked sum of the other terms, the sum before the
-    clearance term existed, so that earlier runs retrace to the digit."""
+    clearance and shield terms existed, so that earlier runs retrace to the digit."""
     gen = torch.Generator().manual_seed(0)
     terms = {term: torch.rand(16, generator=gen) * 10 - 5 for term in REWARD_TERMS}
-    terms["clearance"] = torch.zeros(16)
-    earlier = torch.stack([terms[t] for t in REWARD_TERMS if t != "clearance"], dim=0).sum(0)
+    terms["clearance"] = terms["shield"] = torch.zeros(16)
+    earlier = torch.stack([terms[t] for t in REWARD_TERMS if t not in ADDED_AFTER], dim=0).sum(0)
     assert torch.equal(reward_sum(terms), earlier)
     # the premise: a zero row among the stacked terms does change the bits on this data
-    zero_among = [terms[t] for t in REWARD_TERMS if t != "clearance"]
+    zero_among = [terms[t] for t in REWARD_TERMS if t not in ADDED_AFTER]
     zero_among.insert(5, terms["clearance"])
     assert not torch.equal(torch.stack(zero_among, dim=0).sum(0), earlier)
 

@@ -17,7 +17,7 @@ from usv_rl.errors import UsvConfigError
 from usv_rl.evaluation import HELD_OUT, SHIELDED, evaluation_sets, run_episodes, summarize
 from usv_rl.geometry import rects_by_side
 from usv_rl.maps import Map
-from usv_rl.rewards import RewardConfig
+from usv_rl.rewards import REWARD_TERMS, RewardConfig
 from usv_rl.shield import safe_depths, shielded_steer
 from usv_rl.training import record_line
 
@@ -220,6 +220,25 @@ def test_the_env_keeps_a_boat_sailing_straight_at_a_wall_off_it(shield_steps):
     else:
         assert td["collisions"].item() > 0
         assert td["shield_interventions"].item() == 0
+
+
+@pytest.mark.parametrize("shield_steps", [0, 12])
+def test_the_shield_cost_is_paid_on_the_steps_the_shield_corrected(shield_steps):
+    """reward.shield is charged once on each step the counter counts (never without the
+    shield), and the reward stays the sum of its terms."""
+    env = USVEnv([wall_map()], EnvConfig(shield_steps=shield_steps), RewardConfig(shield=-5.0))
+    td = env.reset()
+    counted, charged = 0, 0.0
+    for _ in range(60):
+        td["action"] = torch.tensor([[0.0, 1.0]])
+        td = env.step(td)["next"]
+        count, term = td["shield_interventions"].item(), td["reward_terms", "shield"].item()
+        assert term == (-5.0 if count > counted else 0.0)
+        terms = sum(td["reward_terms", name].item() for name in REWARD_TERMS)
+        assert td["reward"].item() == pytest.approx(terms, abs=1e-4)
+        counted, charged = count, charged + term
+    assert charged == -5.0 * counted
+    assert (counted > 0) == (shield_steps > 0)
 
 
 def test_a_partial_reset_clears_the_count_of_the_boat_that_resets_only():

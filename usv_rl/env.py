@@ -699,9 +699,13 @@ class USVEnv(EnvBase):
         if self._pool_route is not None:
             route = tuple(table[self.map_index] for table in self._pool_route)
         if cfg.dynamics == Dynamics.kinematic:
+            overridden = None
             if cfg.shield_steps > 0:
-                steer = self._shielded(steer, speed)
-            new = self._kinematic_outcome(x0, y0, self._heading, steer, speed, *rest, route=route)
+                steer, overridden = self._shielded(steer, speed)
+            new = self._kinematic_outcome(
+                x0, y0, self._heading, steer, speed, *rest,
+                route=route, shield_override=overridden,
+            )  # fmt: skip
         else:
             eta = torch.cat([self._position * self.cell_size_m, self._heading[:, None]], dim=-1)
             new_eta, nu, self._time_s, travelled_m = fossen_step(
@@ -744,8 +748,11 @@ class USVEnv(EnvBase):
         )
         return out
 
-    def _shielded(self, steer: torch.Tensor, speed: torch.Tensor | None) -> torch.Tensor:
-        """The steering the shield lets each boat sail (``env.shield_steps``), counting changes."""
+    def _shielded(
+        self, steer: torch.Tensor, speed: torch.Tensor | None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """The steering the shield lets each boat sail (``env.shield_steps``), and where it
+        changed the policy's, counted."""
         steer, intervened = shielded_steer(
             self._position, self._heading, steer, speed,
             params=self.env_cfg.kinematic, candidates=self._shield_candidates, goal=self._goal,
@@ -754,7 +761,7 @@ class USVEnv(EnvBase):
             horizon_steps=self.env_cfg.shield_steps,
         )  # fmt: skip
         self._shield_interventions = self._shield_interventions + intervened.long()
-        return steer
+        return steer, intervened
 
     def _set_seed(self, seed: int | None) -> None:
         if seed is not None:

@@ -29,6 +29,11 @@ Each term is returned on its own so that logs can show what drove learning:
   (target ships are not counted): 0 from the margin out, the whole weight touching; a cost when
   negative (default 0: off). Not in the paper: it asks for a margin where a touch is an
   accident, not a detour.
+- ``shield``: ``shield`` on every step where the safety shield (``env.shield_steps``,
+  :mod:`usv_rl.shield`) sailed another steering than the policy's; a cost when negative (default
+  0: off; nothing without the shield). Not in the paper: the learners store the policy's own
+  command, so the cost tells them which commands the shield had to correct (shielding with
+  punishment, Alshiekh et al. 2018).
 
 With the paper's offsets of 0 the steering term is never below cos(30 deg) ~ 0.87, so a boat
 that circles earns about +0.9 a step; offsets of 1 make both angle terms penalties only.
@@ -43,6 +48,7 @@ import torch
 
 from usv_rl.fields import check_fields, ranged
 
+ADDED_AFTER = ("clearance", "shield")  # terms reward_sum adds after the stacked sum of the rest
 REWARD_TERMS: tuple[str, ...] = (
     "goal",
     "collision",
@@ -53,6 +59,7 @@ REWARD_TERMS: tuple[str, ...] = (
     "turn",
     "turn_start",
     "clearance",
+    "shield",
 )
 
 
@@ -97,6 +104,7 @@ class RewardConfig:
     step: float = ranged(-0.05)
     turn: float = ranged(0.0)
     turn_start: float = ranged(-3.0)
+    shield: float = ranged(0.0)  # on each step the safety shield corrected; 0: off
 
     def __post_init__(self) -> None:
         check_fields(self, "reward")
@@ -115,10 +123,12 @@ def reward_terms(
     new_turn: torch.Tensor,
     step_cells: float,
     obstacle_distance_cells: torch.Tensor | None = None,
+    shield_override: torch.Tensor | None = None,
 ) -> dict[str, torch.Tensor]:
     """Each weighted reward term, shape [N]; the reward is their sum. ``yaw_angle`` is alpha,
     the yaw angle to the ``yaw_reference``; ``obstacle_distance_cells`` the distance to the nearest
-    obstacle or border after the step (needed only when ``cfg.clearance`` is set)."""
+    obstacle or border after the step (needed only when ``cfg.clearance`` is set);
+    ``shield_override`` where the safety shield changed the steering (None: no shield)."""
     dtype = distance_after.dtype
     if cfg.distance_mode == DistanceMode.sign:
         distance = cfg.distance * torch.sign(distance_before - distance_after)
@@ -141,13 +151,18 @@ def reward_terms(
         "turn": cfg.turn * turning.to(dtype),
         "turn_start": cfg.turn_start * new_turn.to(dtype),
         "clearance": clearance,
+        "shield": (
+            torch.zeros_like(distance_after)
+            if shield_override is None
+            else cfg.shield * shield_override.to(dtype)
+        ),
     }
 
 
 def reward_sum(terms: dict[str, torch.Tensor]) -> torch.Tensor:
     """The reward [N]: the sum of the terms. The terms before ``clearance`` are stacked and summed
-    as before it existed and ``clearance`` is added after, so that its default weight 0 leaves
-    every earlier run bitwise unchanged (a stacked sum's rounding depends on the rows it holds:
-    a zero row among them changed the results of runs)."""
-    earlier = [terms[term] for term in REWARD_TERMS if term != "clearance"]
-    return torch.stack(earlier, dim=0).sum(0) + terms["clearance"]
+    as before it existed and ``clearance`` and ``shield`` are added after, so that their default
+    weight 0 leaves every earlier run bitwise unchanged (a stacked sum's rounding depends on the
+    rows it holds: a zero row among them changed the results of runs)."""
+    earlier = [terms[term] for term in REWARD_TERMS if term not in ADDED_AFTER]
+    return torch.stack(earlier, dim=0).sum(0) + terms["clearance"] + terms["shield"]

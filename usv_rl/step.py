@@ -79,7 +79,8 @@ def make_step_functions(
 
     def outcome(x0, y0, x1, y1, new_heading, heading_change, travelled_m, goal, sides, padding,
                 last_turn_direction, path_length_m, turns, collisions, reached_goal,
-                ship0=None, ship1=None, ship_mask=None, route=None):  # fmt: skip
+                ship0=None, ship1=None, ship_mask=None, route=None,
+                shield_override=None):  # fmt: skip
         collided = move_collides(x0, y0, x1, y1, sides, padding, width, height)
         if block_on_collision:  # the move is undone; the heading change stays
             x1, y1 = torch.where(collided, x0, x1), torch.where(collided, y0, y1)
@@ -128,6 +129,7 @@ def make_step_functions(
             new_turn=new_turn,
             step_cells=step_cells,
             obstacle_distance_cells=obstacle_distance_cells,
+            shield_override=shield_override,
         )
         terminated = (reached | ship_hit) if block_on_collision else reached | collided
         return {
@@ -148,14 +150,17 @@ def make_step_functions(
             "lines": beam_lines(new_heading, n_rays, rays_per_beam),
         }
 
-    def kinematic_outcome(x0, y0, heading, steer, speed, *rest, route=None):
+    def kinematic_outcome(x0, y0, heading, steer, speed, *rest, route=None, shield_override=None):
         position = torch.stack((x0, y0), -1)
         new_position, new_heading, heading_change = kinematic_step(
             position, heading, steer, speed, kinematic_params
         )
         travelled_m = (new_position - position).norm(dim=-1) * cell_size_m
         x1, y1 = new_position[:, 0], new_position[:, 1]
-        return outcome(x0, y0, x1, y1, new_heading, heading_change, travelled_m, *rest, route=route)
+        return outcome(
+            x0, y0, x1, y1, new_heading, heading_change, travelled_m, *rest,
+            route=route, shield_override=shield_override,
+        )  # fmt: skip
 
     def sense(x, y, lines, sides, compiled: bool = False):
         args = (x, y, lines, sides, width, height, n_rays, rays_per_beam, max_range)
