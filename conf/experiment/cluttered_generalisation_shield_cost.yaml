@@ -1,12 +1,13 @@
 # @package _global_
 # The shielded generalisation experiment with a cost on every step the shield corrects
-# (reward.shield, as much as a collision): the learners store the policy's own command, so the
-# cost teaches the policy the commands the shield had to change, and it learns to keep clear
-# itself instead of leaving that to the shield (README, "Generalisation with the safety shield").
+# (reward.shield): the learners store the policy's own command, so the cost teaches the policy
+# the commands the shield had to change, and it learns to keep clear itself instead of leaving
+# that to the shield. -20 was picked on the 50 validation maps among 0, -5 and -20, for the
+# policy's collision-free rate without the shield (README, "A cost on the shield's corrections").
 #   usv-train +experiment=cluttered_generalisation_shield_cost
 #   python benchmarks/bench_shield.py <run>/checkpoint.pt   # the same agent without the shield
 defaults:
   - cluttered_generalisation_shielded
 
 reward:
-  shield: -5.0
+  shield: -20.0
