@@ -14,10 +14,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import sandbox_env
+from omegaconf import OmegaConf
 
 from usv_rl import compose
 from usv_rl.apps.table4 import cli
 from usv_rl.evaluation import EVAL_KEYS, SHIELDED
+from usv_rl.maps import map_from_dict
 from usv_rl.report import (
     METHODS,
     PAPER_TABLE4,
@@ -28,7 +30,7 @@ from usv_rl.report import (
     write_figures,
     write_tables,
 )
-from usv_rl.runs import RUN_FILE, dir_runs, fill_paths, make_run
+from usv_rl.runs import RUN_FILE, dir_runs, fill_paths, grid_of, make_run
 
 # Its tests share slow fixtures: one pytest-xdist worker runs them all.
 pytestmark = pytest.mark.xdist_group("sweeps")
@@ -318,6 +320,16 @@ def test_from_sweep_reproduces_the_table(quick_run, monkeypatch):
         assert (again / name).read_text() == (out / name).read_text(), name
     for name in FIGURES:
         assert (again / name).is_file()
+
+
+def test_the_grid_takes_distinct_maps_and_leaves_out_sets_with_ships():
+    """A set of one map repeated (the paper map's episodes) has no grid, nor has a set with
+    target ships (the grid draws the own boat only); a pool repeated gives its distinct maps."""
+    one, other = map_from_dict(EXAMPLE_MAP), map_from_dict({**EXAMPLE_MAP, "goal": [50.0, 40.0]})
+    calm, ships = OmegaConf.create({"traffic": {"mode": "none"}}), compose(["traffic=random"])
+    assert grid_of([one] * 20, calm) == []
+    assert grid_of([one, other] * 10, calm) == [one, other]
+    assert grid_of([one, other] * 10, ships) == []
 
 
 def test_an_older_tables_runs_get_their_grid_paths_again(quick_run, tmp_path):

@@ -165,4 +165,7 @@ def reward_sum(terms: dict[str, torch.Tensor]) -> torch.Tensor:
     weight 0 leaves every earlier run bitwise unchanged (a stacked sum's rounding depends on the
     rows it holds: a zero row among them changed the results of runs)."""
     earlier = [terms[term] for term in REWARD_TERMS if term not in ADDED_AFTER]
-    return torch.stack(earlier, dim=0).sum(0) + terms["clearance"] + terms["shield"]
+    total = torch.stack(earlier, dim=0).sum(0)
+    for term in ADDED_AFTER:
+        total = total + terms[term]
+    return total

@@ -31,13 +31,13 @@ from usv_rl.training import train
 
 RUN_FILE = "table4_run.json"
 HISTORY_KEYS = ("episode_reward", "step_count")  # what Figures 5 and 6 plot
-GRID_MAPS = 20  # maps of a set of several (held-out) on which Figure 4's grid draws paths
+GRID_MAPS = 20  # maps of a set of several (held-out, a random pool) that Figure 4's grid draws
 # Top-level keys of a usv-table4 config that say which runs to make, not what a run does.
 BOOKKEEPING_KEYS = (
     "methods", "traffic_methods", "seeds", "smooth", "algo_options", "out_dir", "from_sweep",
 )  # fmt: skip
 
-_SET_INFO: dict[str, tuple[dict[str, Any], dict[str, float | None]]] = {}
+_SET_INFO: dict[str, tuple[dict[str, Any], dict[str, Any], dict[str, float | None]]] = {}
 
 
 def container(cfg: Any) -> Any:
@@ -55,9 +55,9 @@ def set_info(
     if key in _SET_INFO:
         return _SET_INFO[key]
     first_maps, grid_maps, bounds = {}, {}, {}
-    for name, (maps, _) in evaluation_sets(cfg).items():
+    for name, (maps, set_cfg) in evaluation_sets(cfg).items():
         first_maps[name] = maps[0].to_dict()
-        if grid := grid_of(maps):
+        if grid := grid_of(maps, set_cfg):
             grid_maps[name] = [m.to_dict() for m in grid]
         lengths = episode_bounds_m(maps, len(maps), float(cfg.map.clearance_cells))
         bounds[name] = float(lengths.mean()) if np.isfinite(lengths).all() else None
@@ -91,15 +91,17 @@ def greedy_paths(
     for name, (maps, set_cfg) in sets.items():
         env = make_env(figure_cfg(set_cfg), batch_size=1, maps=maps[:1], seed=cfg.seed)
         add_episode(paths, ship_tracks, name, run_episodes(env, agent.greedy_policy))
-        if grid := grid_of(maps):
+        if grid := grid_of(maps, set_cfg):
             env = make_env(figure_cfg(set_cfg), batch_size=len(grid), maps=grid, seed=cfg.seed)
             grid_paths[name] = tracks(run_episodes(env, agent.greedy_policy))
     return paths, ship_tracks, grid_paths
 
 
-def grid_of(maps: Sequence[Map]) -> list[Map]:
+def grid_of(maps: Sequence[Map], set_cfg: Any) -> list[Map]:
     """The first :data:`GRID_MAPS` distinct maps of a set; none where it has one map (the paper
-    map's jittered episodes)."""
+    map's jittered episodes) or target ships (the grid draws the own boat's track only)."""
+    if OmegaConf.select(set_cfg, "traffic.mode", default="none") != "none":
+        return []
     grid, seen = [], []
     for m in maps:
         as_dict = m.to_dict()
@@ -131,26 +133,37 @@ def add_episode(
 
 def fill_paths(runs: Sequence[dict[str, Any]]) -> None:
     """Roll out the Figure-4 paths, and the grid's, that a run read from a sweep or an older
-    table lacks: a learner's from its checkpoint, A*'s by planning it again."""
+    table lacks (the paths it has stay): a learner's from its checkpoint, A*'s by planning it
+    again. A record whose maps cannot be built any more (a map file gone) gets no grid."""
     for run in runs:
         config = run.get("config")
-        if config is None:
+        if config is None or (complete(run) and "grid_maps" in run):
             continue
         cfg = read_saved_config(config)
-        run.setdefault("grid_maps", set_info(cfg)[1])
-        has_grids = set(run["grid_maps"]) <= set(run.get("grid_paths", {}))
-        if set(run["maps"]) <= set(run["paths"]) and has_grids:
+        if "grid_maps" not in run:
+            try:
+                run["grid_maps"] = set_info(cfg)[1]
+            except UsvConfigError:
+                run["grid_maps"] = {}
+        if complete(run):
             continue
         checkpoint = run.get("checkpoint")
-        if run["method"] not in LEARNERS:
+        if run["method"] in (Method.astar, Method.astar_vo):
             paths, ship_tracks, grid_paths = astar_paths(cfg, run["method"])
         elif checkpoint and Path(checkpoint).is_file():
             paths, ship_tracks, grid_paths = greedy_paths(cfg, Path(checkpoint))
         else:
             continue
-        run["paths"].update(paths)
-        run.setdefault("ship_tracks", {}).update(ship_tracks)
-        run.setdefault("grid_paths", {}).update(grid_paths)
+        found_parts = {"paths": paths, "ship_tracks": ship_tracks, "grid_paths": grid_paths}
+        for key, found in found_parts.items():
+            have = run.setdefault(key, {})
+            have.update({name: value for name, value in found.items() if name not in have})
+
+
+def complete(run: Mapping[str, Any]) -> bool:
+    """Whether a run record has the Figure-4 path of every set and the grid of every grid set."""
+    has_grids = set(run.get("grid_maps", {})) <= set(run.get("grid_paths", {}))
+    return set(run["maps"]) <= set(run["paths"]) and has_grids
 
 
 def make_run(
@@ -166,7 +179,7 @@ def make_run(
     """The per-run record (``table4_run.json``) the table and the figures are built from.
 
     ``records`` are eval.json's (set name -> record); ``cfg`` (the run's config, when known)
-    gives the maps of Figure 4 and the shortest-path lower bounds.
+    gives the maps of Figure 4 and of its grids and the shortest-path lower bounds.
     """
     history = {key: list((history or {}).get(key, [])) for key in HISTORY_KEYS}
     maps, grid_maps, bounds = set_info(cfg) if cfg is not None else ({}, {}, {})
@@ -238,7 +251,7 @@ def astar_paths(cfg: Any, method: str) -> tuple[dict[str, Any], dict[str, Any], 
     for name, (maps, set_cfg) in evaluation_sets(astar_cfg(cfg, method)).items():
         _, per_boat, _ = plan_and_sail(figure_cfg(set_cfg), maps=maps[:1])
         add_episode(paths, ship_tracks, name, per_boat)
-        if grid := grid_of(maps):
+        if grid := grid_of(maps, set_cfg):
             _, per_boat, _ = plan_and_sail(figure_cfg(set_cfg), maps=grid)
             grid_paths[name] = tracks(per_boat)
     return paths, ship_tracks, grid_paths
@@ -260,7 +273,11 @@ def reusable(run_dir: Path, cfg: Any) -> dict[str, Any] | None:
         run = json.loads(path.read_text())
     except json.JSONDecodeError:
         return None
-    return run if identity(run.get("config")) == identity(container(cfg)) else None
+    if identity(run.get("config")) != identity(container(cfg)):
+        return None
+    if (run_dir / CHECKPOINT_NAME).is_file():
+        run.setdefault("checkpoint", str(run_dir / CHECKPOINT_NAME))
+    return run
 
 
 def job_folder_run(job: Path) -> dict[str, Any]:

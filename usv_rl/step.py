@@ -61,7 +61,9 @@ def make_step_functions(
     to the goal instead of the straight line: the straight line where the step's start has no
     route (walled off), no progress on a colliding step (under terminate the boat may end inside
     or beyond an obstacle). ``yaw_reference=route``: the yaw angle is to the route's first node
-    from the boat's new position, to the goal where that has no route. ``sense``
+    from the boat's new position, to the goal where that has no route. ``shield_override`` [N]
+    (bool, where the safety shield changed the steering; None without it) is what the reward's
+    ``shield`` term charges. ``sense``
     casts the rays (``rays_per_beam`` per beam, each beam the least of its rays) from the final
     positions (the eager blocked kernel, or compiled with a fallback to it). Positions come as
     separate x and y rows [N] (contiguous), rectangles as

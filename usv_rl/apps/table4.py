@@ -145,6 +145,7 @@ def one_run(method: str, job: DictConfig, run_dir: Path, overrides: list[str]) -
     run = reusable(run_dir, job)
     if run is not None:
         print(f"table4: reusing {run_dir / RUN_FILE}", file=sys.stderr)
+        fill_paths([run])  # a run of an older table may lack the grid's paths
         return run
     if run_dir.exists():  # an interrupted seed, or one of another config: kept beside
         aside = run_dir.with_name(f"{run_dir.name}.replaced-{time.strftime('%Y%m%d-%H%M%S')}")
