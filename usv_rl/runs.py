@@ -275,6 +275,11 @@ def reusable(run_dir: Path, cfg: Any) -> dict[str, Any] | None:
         return None
     if identity(run.get("config")) != identity(container(cfg)):
         return None
+    return with_checkpoint(run, run_dir)
+
+
+def with_checkpoint(run: dict[str, Any], run_dir: Path) -> dict[str, Any]:
+    """``run`` with the checkpoint its folder holds (a table's learner runs, for fill_paths)."""
     if (run_dir / CHECKPOINT_NAME).is_file():
         run.setdefault("checkpoint", str(run_dir / CHECKPOINT_NAME))
     return run
@@ -299,10 +304,7 @@ def job_folder_run(job: Path) -> dict[str, Any]:
 def dir_runs(root: Path) -> list[dict[str, Any]]:
     """Every run under ``root``: ``table4_run.json`` files, and job folders without one."""
     run_files = sorted(root.rglob(RUN_FILE))
-    runs = [json.loads(path.read_text()) for path in run_files]
-    for path, run in zip(run_files, runs, strict=True):  # a table's learner runs keep theirs
-        if (path.parent / CHECKPOINT_NAME).is_file():
-            run.setdefault("checkpoint", str(path.parent / CHECKPOINT_NAME))
+    runs = [with_checkpoint(json.loads(path.read_text()), path.parent) for path in run_files]
     covered = {path.parent for path in run_files}
     for eval_path in sorted(root.rglob("eval.json")):
         job = eval_path.parent
