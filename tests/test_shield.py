@@ -14,7 +14,14 @@ from usv_rl import compose, make_env
 from usv_rl.dynamics import KinematicParams
 from usv_rl.env import EnvConfig, USVEnv
 from usv_rl.errors import UsvConfigError
-from usv_rl.evaluation import HELD_OUT, SHIELDED, evaluation_sets, run_episodes, summarize
+from usv_rl.evaluation import (
+    HELD_OUT,
+    SHIELDED,
+    evaluation_sets,
+    greedy_check,
+    run_episodes,
+    summarize,
+)
 from usv_rl.geometry import rects_by_side
 from usv_rl.maps import Map
 from usv_rl.rewards import REWARD_TERMS, RewardConfig
@@ -293,9 +300,35 @@ def test_the_final_evaluation_adds_the_shielded_held_out_set():
     assert SHIELDED not in evaluation_sets(compose(["map=random", "budget.eval_maps=3"]))
 
 
-def test_the_shielded_evaluation_needs_the_kinematic_step():
-    with pytest.raises(UsvConfigError, match="budget.eval_shield_steps: 5 needs env.dynamics"):
-        make_env(compose(["env=fossen3dof", "budget.eval_shield_steps=5"]))
+@pytest.mark.parametrize("field", ["eval_shield_steps", "check_shield_steps"])
+def test_the_shielded_evaluation_needs_the_kinematic_step(field):
+    with pytest.raises(UsvConfigError, match=f"budget.{field}: 5 needs env.dynamics"):
+        make_env(compose(["env=fossen3dof", f"budget.{field}=5"]))
+
+
+@pytest.mark.parametrize("where", [[], ["map=random", "budget.check_maps=2"]])
+def test_the_greedy_checks_sail_with_the_shield_that_budget_check_shield_steps_names(where):
+    """A boat held straight on hits the block ahead of the paper map's start (or an obstacle or
+    the border of a validation map): the checks of a shield-trained run sail it into it with
+    budget.check_shield_steps=0 and keep it off with the training shield; unset, they sail as the
+    run trains, and a run trained without the shield can be checked with one."""
+
+    def straight(td):
+        td["action"] = torch.zeros(td.batch_size[0], 2)
+        return td
+
+    def check(*overrides):
+        cfg = compose(["budget.eval_episodes=2", *where, *overrides])
+        return greedy_check(cfg, straight, "x")
+
+    for record, shielded in (
+        (check("env.shield_steps=12"), True),
+        (check("env.shield_steps=12", "budget.check_shield_steps=0"), False),
+        (check("budget.check_shield_steps=5"), True),
+        (check(), False),
+    ):
+        assert ("shield_interventions" in record) is shielded
+        assert (record["collisions"] == 0) is shielded
 
 
 def test_the_printed_line_says_how_often_the_shield_steered():

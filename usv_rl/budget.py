@@ -38,6 +38,10 @@ class BudgetConfig:
     # that the kept policy is picked on maps it never saw; 0: the training map(s), jittered
     check_maps: int = ranged(0, ge=0)
     check_map_seed: int = ranged(30_000, ge=0, le=2**32 - 1)  # confirmations: seeds from it
+    # the greedy checks' safety shield (env.shield_steps of the checks; 0: the policy alone);
+    # None: as the run trains. A run trained with the shield but picked by checks sailed
+    # without it keeps the policy that steers clear by itself, not the one the shield carries.
+    check_shield_steps: int | None = ranged(None, ge=0)
     # a check that meets the target counts (and may stop training) only when the same policy
     # meets it again this many times, each time on starts no check has drawn (seed +
     # check_seed_offset + 1, + 2, ...): every check sails the same starts, so over dozens of

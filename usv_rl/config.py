@@ -80,13 +80,14 @@ class Config:
                 f"budget.check_map_seed: {seed} is map.seed; the validation maps that"
                 " pick the policy must not be the maps it trains on"
             )
-        shield = getattr(self.budget, "eval_shield_steps", 0)
         dynamics = getattr(self.env, "dynamics", Dynamics.kinematic)
-        if shield and dynamics != Dynamics.kinematic:
-            raise UsvConfigError(
-                f"budget.eval_shield_steps: {shield} needs env.dynamics=kinematic (the shield's"
-                f" lookahead moves by the paper's step), got {Dynamics(dynamics).value}"
-            )
+        for name in ("eval_shield_steps", "check_shield_steps"):
+            shield = getattr(self.budget, name, 0)
+            if shield and dynamics != Dynamics.kinematic:
+                raise UsvConfigError(
+                    f"budget.{name}: {shield} needs env.dynamics=kinematic (the shield's"
+                    f" lookahead moves by the paper's step), got {Dynamics(dynamics).value}"
+                )
 
 
 @dataclass

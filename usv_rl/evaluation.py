@@ -414,8 +414,11 @@ def greedy_check(cfg: Any, policy: Callable, algorithm: str, draw: int = 0) -> d
 
     With ``budget.check_maps`` > 0, instead ``check_maps`` validation maps, one episode each
     from the map's start (set VALIDATION): the maps of ``budget.check_map_seed``, and for a
-    confirmation those of :func:`validation_map_seed`."""
+    confirmation those of :func:`validation_map_seed`. ``budget.check_shield_steps``, when
+    set, is the checks' shield horizon instead of ``env.shield_steps``."""
     budget = cfg.budget
+    if budget.check_shield_steps is not None:
+        cfg = OmegaConf.merge(cfg, {"env": {"shield_steps": budget.check_shield_steps}})
     env_seed = cfg.seed + budget.check_seed_offset + draw
     if budget.check_maps > 0:
         seed = validation_map_seed(budget.check_map_seed, draw)
