@@ -301,7 +301,7 @@ def test_the_final_evaluation_adds_the_shielded_held_out_set():
 
 
 @pytest.mark.parametrize("field", ["eval_shield_steps", "check_shield_steps"])
-def test_the_shielded_evaluation_needs_the_kinematic_step(field):
+def test_a_budget_shield_horizon_needs_the_kinematic_step(field):
     with pytest.raises(UsvConfigError, match=f"budget.{field}: 5 needs env.dynamics"):
         make_env(compose(["env=fossen3dof", f"budget.{field}=5"]))
 

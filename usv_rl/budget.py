@@ -39,8 +39,8 @@ class BudgetConfig:
     check_maps: int = ranged(0, ge=0)
     check_map_seed: int = ranged(30_000, ge=0, le=2**32 - 1)  # confirmations: seeds from it
     # the greedy checks' safety shield (env.shield_steps of the checks; 0: the policy alone);
-    # None: as the run trains. A run trained with the shield but picked by checks sailed
-    # without it keeps the policy that steers clear by itself, not the one the shield carries.
+    # None: as the run trains. A run trained with the shield and checked without it picks its
+    # kept policy by how it sails alone, so an early one the shield carries no longer ranks first.
     check_shield_steps: int | None = ranged(None, ge=0)
     # a check that meets the target counts (and may stop training) only when the same policy
     # meets it again this many times, each time on starts no check has drawn (seed +
