@@ -3,6 +3,7 @@ its weights (not the last ones) are what is evaluated."""
 
 from __future__ import annotations
 
+import copy
 import json
 from types import SimpleNamespace
 
@@ -254,3 +255,72 @@ def test_a_run_with_validation_checks_sails_them_and_keeps_their_best(
     assert state["best"]["frames"] in (1024, 2048)
     checks = [line for line in capsys.readouterr().out.splitlines() if "greedy check at" in line]
     assert len(checks) == 2
+
+
+def test_a_resume_names_the_check_fields_it_changes():
+    """A field the checkpoint's config lacks (older than it) counts at its schema default."""
+    assert training.changed_check_fields({"budget": {}}, compose()) == []
+    shielded = compose(["budget.check_shield_steps=0", "budget.eval_episodes=5"])
+    assert training.changed_check_fields({"budget": {"eval_episodes": 20}}, shielded) == [
+        "eval_episodes",
+        "check_shield_steps",
+    ]
+    # how a record ranks is read afresh at every comparison, so it is no check field
+    assert (
+        training.changed_check_fields({"budget": {}}, compose(["budget.solved_max_turns=5"])) == []
+    )
+
+
+def test_the_best_check_is_sailed_again_by_the_new_checks(monkeypatch, capsys):
+    """Its policy, not the agent's last one, sails the new check; the agent keeps its last
+    weights, and the best keeps its frames and policy with the new record."""
+    policy = torch.nn.Linear(2, 1)
+    with torch.no_grad():
+        policy.weight.fill_(3000.0)
+    best = {"frames": 3000, "record": LUCKY, "policy": copy.deepcopy(policy.state_dict())}
+    with torch.no_grad():
+        policy.weight.fill_(4000.0)  # the last weights
+    seen = []
+    new = {"success_rate": 0.5, "path_ratio": 1.3, "turns": 4.0, "path_length_m": 1.0}
+
+    def greedy_check(cfg, greedy_policy, algorithm, draw=0):
+        seen.append(float(greedy_policy.weight.detach()[0, 0]))
+        return new
+
+    monkeypatch.setattr(training, "greedy_check", greedy_check)
+    agent = SimpleNamespace(greedy_policy=policy)
+    again = training.rechecked(best, agent, compose(), ["check_shield_steps"])
+    assert seen == [3000.0] and float(policy.weight.detach()[0, 0]) == 4000.0
+    assert again["record"] is new and again["frames"] == 3000 and again["policy"] is best["policy"]
+    assert "budget.check_shield_steps changed" in capsys.readouterr().out
+
+
+@pytest.mark.xdist_group("train")
+def test_a_resume_that_unshields_the_checks_sails_the_best_check_again(
+    tmp_path, monkeypatch, capsys
+):
+    # through the real CLI: a run checked with the shield it trains with, resumed with checks
+    # of the policy alone, sails its best check again without the shield; a resume that
+    # changes no check field does not
+    run_dir = tmp_path / "run"
+    common = ["env.max_steps=60", "budget.eval_every=2", "budget.eval_episodes=2", "logger=none"]
+    args = ["budget=smoke", "algo=ddpg_smoke", "env.shield_steps=5", *common]
+    assert run_in_process(monkeypatch, tmp_path, "train", *args, f"hydra.run.dir={run_dir}") == 0
+    assert "shield steered" in capsys.readouterr().out  # its checks sailed with the shield
+    checkpoint = f"resume={run_dir / 'checkpoint.pt'}"
+    resumed = [checkpoint, "budget.total_frames=2560", f"hydra.run.dir={tmp_path / 'again'}"]
+    assert run_in_process(monkeypatch, tmp_path, "train", *resumed) == 0
+    assert not any(line.startswith("resume:") for line in capsys.readouterr().out.splitlines())
+    unshielded = [
+        f"resume={tmp_path / 'again' / 'checkpoint.pt'}",
+        "budget.total_frames=3072",
+        "budget.check_shield_steps=0",
+        f"hydra.run.dir={tmp_path / 'third'}",
+    ]
+    assert run_in_process(monkeypatch, tmp_path, "train", *unshielded) == 0
+    lines = capsys.readouterr().out.splitlines()
+    (line,) = [line for line in lines if line.startswith("resume:")]
+    assert line.startswith("resume: budget.check_shield_steps changed; the best check so far (")
+    assert "shield steered" not in line
+    checks = [line for line in lines if line.startswith("greedy check at")]
+    assert checks and not any("shield steered" in line for line in checks)

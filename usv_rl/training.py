@@ -39,6 +39,7 @@ from tqdm.auto import tqdm
 
 from usv_rl.algos import Agent, make_agent, restore_agent, select_policy
 from usv_rl.algos.common import whole_batches
+from usv_rl.budget import BudgetConfig
 from usv_rl.checkpoint import CHECKPOINT_NAME, RunLock, load_checkpoint, save_checkpoint
 from usv_rl.devices import machine
 from usv_rl.env import make_env, worker_env_factories
@@ -261,6 +262,9 @@ def set_up(cfg: Any, run_dir: Path, overrides: list[str]) -> Run:
             history = state["history"]
             torch.set_rng_state(state["torch_rng"])
             best = state.get("best")
+            changed = changed_check_fields(state["config"], cfg)
+            if best is not None and changed:
+                best = rechecked(best, agent, cfg, changed)
 
         tags = {
             "algorithm": cfg.algo.name,
@@ -312,6 +316,47 @@ def set_up(cfg: Any, run_dir: Path, overrides: list[str]) -> Run:
     for metrics, step in (state or {}).get("pending_metrics", []):
         run.log(metrics, step)  # what the checkpoint held for MLflow, less what MLflow has
     return run
+
+
+# the budget fields that decide what a greedy check sails, and so what its record means (how a
+# record ranks, budget.solved_*, is read afresh at every comparison)
+CHECK_FIELDS = (
+    "eval_episodes",
+    "eval_start_jitter_cells",
+    "eval_start_heading_jitter_deg",
+    "check_seed_offset",
+    "check_maps",
+    "check_map_seed",
+    "check_shield_steps",
+)
+
+
+def changed_check_fields(saved: dict[str, Any], cfg: Any) -> list[str]:
+    """The :data:`CHECK_FIELDS` whose value in ``cfg`` differs from the saved config's (a field
+    older than the checkpoint counts at its schema default)."""
+    saved_budget, defaults = saved.get("budget", {}), BudgetConfig()
+    return [
+        name
+        for name in CHECK_FIELDS
+        if saved_budget.get(name, getattr(defaults, name)) != cfg.budget[name]
+    ]
+
+
+def rechecked(best: dict[str, Any], agent: Agent, cfg: Any, changed: list[str]) -> dict[str, Any]:
+    """The best check of before a resume that changed what the checks sail, its policy sailed
+    again by the new checks, so that the checks after the resume rank against a record of the
+    same kind (the agent keeps its last weights)."""
+    last = copy.deepcopy(agent.greedy_policy.state_dict())
+    agent.greedy_policy.load_state_dict(best["policy"])
+    record = greedy_check(cfg, agent.greedy_policy, cfg.algo.name)
+    agent.greedy_policy.load_state_dict(last)
+    fields = ", ".join(f"budget.{name}" for name in changed)
+    frames = best["frames"]
+    print(
+        f"resume: {fields} changed; the best check so far ({frames} frames), again: "
+        + record_line(record)
+    )
+    return {**best, "record": record}
 
 
 def check_cadence(cfg: Any) -> int:
