@@ -258,41 +258,84 @@ def test_a_run_with_validation_checks_sails_them_and_keeps_their_best(
 
 
 def test_a_resume_names_the_check_fields_it_changes():
-    """A field the checkpoint's config lacks (older than it) counts at its schema default."""
-    assert training.changed_check_fields({"budget": {}}, compose()) == []
-    shielded = compose(["budget.check_shield_steps=0", "budget.eval_episodes=5"])
-    assert training.changed_check_fields({"budget": {"eval_episodes": 20}}, shielded) == [
+    """Only what a check sails counts; a field the checkpoint's config lacks (older than it)
+    counts at its schema default."""
+    changed = training.changed_check_fields
+    assert changed({"budget": {}}, compose()) == []
+    shielded = ["env.shield_steps=5", "budget.check_shield_steps=0", "budget.eval_episodes=5"]
+    assert set(changed({"budget": {"eval_episodes": 20}}, compose(shielded))) == {
         "eval_episodes",
         "check_shield_steps",
-    ]
-    # how a record ranks is read afresh at every comparison, so it is no check field
+    }
+    # the checks of a shielded run sail with its shield whether check_shield_steps is unset or 5
     assert (
-        training.changed_check_fields({"budget": {}}, compose(["budget.solved_max_turns=5"])) == []
+        changed({"budget": {}}, compose(["env.shield_steps=5", "budget.check_shield_steps=5"]))
+        == []
     )
+    # validation maps have no jittered starts; the training map's checks no map seed
+    on_maps = {"budget": {"check_maps": 50, "eval_episodes": 20}}
+    assert changed(on_maps, compose(["budget.check_maps=50", "budget.eval_episodes=5"])) == []
+    assert changed({"budget": {}}, compose(["budget.check_map_seed=31000"])) == []
+    assert changed({"budget": {}}, compose(["budget.check_maps=50"])) == ["check_maps"]
+    # how a record ranks is read afresh at every comparison
+    assert changed({"budget": {}}, compose(["budget.solved_max_turns=5"])) == []
 
 
-def test_the_best_check_is_sailed_again_by_the_new_checks(monkeypatch, capsys):
-    """Its policy, not the agent's last one, sails the new check; the agent keeps its last
-    weights, and the best keeps its frames and policy with the new record."""
-    policy = torch.nn.Linear(2, 1)
+MISS = {"success_rate": 0.90, "path_ratio": 1.05, "turns": 1.0}  # misses the target
+
+
+def resumed_run(policy: torch.nn.Module) -> SimpleNamespace:
+    """A resumed run whose best check (its policy: weights 3000) ranks by a confirmation that
+    missed, and whose agent holds its last weights (4000)."""
+    run = fake_run(policy)
     with torch.no_grad():
         policy.weight.fill_(3000.0)
-    best = {"frames": 3000, "record": LUCKY, "policy": copy.deepcopy(policy.state_dict())}
+    run.best = {"frames": 3000, "record": MISS, "policy": copy.deepcopy(policy.state_dict())}
     with torch.no_grad():
-        policy.weight.fill_(4000.0)  # the last weights
-    seen = []
-    new = {"success_rate": 0.5, "path_ratio": 1.3, "turns": 4.0, "path_length_m": 1.0}
+        policy.weight.fill_(4000.0)
+    run.check_changes = ["check_shield_steps"]
+    run.counters["frames"] = 4000
+    return run
+
+
+def test_the_best_check_is_sailed_again_by_the_new_checks_and_confirmed(monkeypatch):
+    """Its policy, not the agent's last one, sails the new check; where that meets the target it
+    is confirmed on new starts as any check is, and a confirmation that misses is its rank."""
+    policy = torch.nn.Linear(2, 1)
+    run = resumed_run(policy)
+    sailed, lines = [], []
+    run.bar = SimpleNamespace(write=lines.append)
+    miss = {**MISS, "success_rate": 0.80, "path_length_m": 1.0}
 
     def greedy_check(cfg, greedy_policy, algorithm, draw=0):
-        seen.append(float(greedy_policy.weight.detach()[0, 0]))
-        return new
+        sailed.append((draw, float(greedy_policy.weight.detach()[0, 0])))
+        return {**LUCKY, "path_length_m": 1.0} if draw == 0 else miss
 
     monkeypatch.setattr(training, "greedy_check", greedy_check)
-    agent = SimpleNamespace(greedy_policy=policy)
-    again = training.rechecked(best, agent, compose(), ["check_shield_steps"])
-    assert seen == [3000.0] and float(policy.weight.detach()[0, 0]) == 4000.0
-    assert again["record"] is new and again["frames"] == 3000 and again["policy"] is best["policy"]
-    assert "budget.check_shield_steps changed" in capsys.readouterr().out
+    monkeypatch.setattr(evaluation, "greedy_check", greedy_check)
+    training.recheck_best(run)
+    assert sailed == [(0, 3000.0), (1, 3000.0)]  # the best's weights, then its confirmation
+    assert float(policy.weight.detach()[0, 0]) == 4000.0  # the agent keeps its last weights
+    assert run.best["record"] is miss and run.best["frames"] == 3000
+    assert lines[0].startswith("resume: budget.check_shield_steps changed; the best check so far")
+
+
+def test_a_check_that_ties_an_unconfirmed_best_is_confirmed_before_it_stops_the_run(
+    monkeypatch,
+):
+    """A best sailed again after a resume can meet the target unconfirmed; a later check that
+    meets it too ranks equal, and is confirmed all the same before it may stop training."""
+    policy = torch.nn.Linear(2, 1)
+    run = resumed_run(policy)
+    run.best["record"] = {**LUCKY, "path_length_m": 1.0}  # met, unconfirmed, no solved_at
+
+    def greedy_check(cfg, greedy_policy, algorithm, draw=0):
+        return {**LUCKY, "path_length_m": 1.0} if draw == 0 else {**MISS, "path_length_m": 1.0}
+
+    monkeypatch.setattr(training, "greedy_check", greedy_check)
+    monkeypatch.setattr(evaluation, "greedy_check", greedy_check)
+    assert training.check_greedy(run) is False
+    assert run.counters["confirmation_draws"] == 1 and "solved_at_frames" not in run.counters
 
 
 @pytest.mark.xdist_group("train")
@@ -324,3 +367,5 @@ def test_a_resume_that_unshields_the_checks_sails_the_best_check_again(
     assert "shield steered" not in line
     checks = [line for line in lines if line.startswith("greedy check at")]
     assert checks and not any("shield steered" in line for line in checks)
+    state = torch.load(tmp_path / "third" / "checkpoint.pt", weights_only=False)
+    assert "shield_interventions" not in state["best"]["record"]  # kept as sailed again

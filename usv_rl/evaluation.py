@@ -435,6 +435,26 @@ def greedy_check(cfg: Any, policy: Callable, algorithm: str, draw: int = 0) -> d
     return record
 
 
+def check_settings(budget: Any, shield_steps: int) -> dict[str, Any]:
+    """What a greedy check (:func:`greedy_check`) of a run whose env has the shield of
+    ``shield_steps`` sails, by the budget field that sets it: the fields it does not read (the
+    jittered starts with validation maps, their seed without) are left out."""
+    shield = shield_steps if budget.check_shield_steps is None else budget.check_shield_steps
+    settings = {
+        "check_seed_offset": budget.check_seed_offset,
+        "check_shield_steps": shield,
+        "check_maps": budget.check_maps,
+    }
+    if budget.check_maps > 0:
+        return {**settings, "check_map_seed": budget.check_map_seed}
+    return {
+        **settings,
+        "eval_episodes": budget.eval_episodes,
+        "eval_start_jitter_cells": budget.eval_start_jitter_cells,
+        "eval_start_heading_jitter_deg": budget.eval_start_heading_jitter_deg,
+    }
+
+
 def validation_map_seed(check_map_seed: int, draw: int) -> int:
     """The seed of a check's validation maps: ``check_map_seed`` itself, and for confirmation
     ``draw`` > 0 one derived from both (NumPy's ``SeedSequence``), so that no count of draws

@@ -26,8 +26,9 @@ import sys
 import time
 from collections import deque
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -46,6 +47,7 @@ from usv_rl.env import make_env, worker_env_factories
 from usv_rl.errors import UsvConfigError
 from usv_rl.evaluation import (
     check_rank,
+    check_settings,
     confirmations,
     evaluate_agent_sets,
     greedy_check,
@@ -113,6 +115,8 @@ class Run:
     # the best greedy check so far: {"frames", "record", "policy" (the greedy policy's weights)}
     best: dict[str, Any] | None = None
     checked_at_frames: int | None = None  # frames of the last greedy check
+    # a resume that changed what the checks sail: those budget fields (the best is sailed again)
+    check_changes: list[str] = field(default_factory=list)
 
     def count_time(self) -> None:
         """``counters["train_s"]``: training time so far, the sessions before a resume included."""
@@ -185,6 +189,9 @@ def train(cfg: Any, run_dir: str | Path, overrides: Sequence[str] = ()) -> Train
     status = "FINISHED"
     try:
         previous = {sig: signal.signal(sig, _raise_keyboard_interrupt) for sig in STOP_SIGNALS}
+        if run.best is not None and run.check_changes and eval_every:
+            recheck_best(run)
+            run.count_time()
         tick = time.perf_counter()
         for batch in run.collector:
             frames = counters["frames"] + batch.numel()
@@ -262,9 +269,6 @@ def set_up(cfg: Any, run_dir: Path, overrides: list[str]) -> Run:
             history = state["history"]
             torch.set_rng_state(state["torch_rng"])
             best = state.get("best")
-            changed = changed_check_fields(state["config"], cfg)
-            if best is not None and changed:
-                best = rechecked(best, agent, cfg, changed)
 
         tags = {
             "algorithm": cfg.algo.name,
@@ -312,51 +316,42 @@ def set_up(cfg: Any, run_dir: Path, overrides: list[str]) -> Run:
     run = Run(
         cfg, run_dir, overrides, agent, collector, logger, bar, counters, history, locks,
         resumed=state is not None, prior_s=float(counters.get("train_s", 0.0)), best=best,
+        check_changes=changed_check_fields(state["config"], cfg) if state else [],
     )  # fmt: skip
     for metrics, step in (state or {}).get("pending_metrics", []):
         run.log(metrics, step)  # what the checkpoint held for MLflow, less what MLflow has
     return run
 
 
-# the budget fields that decide what a greedy check sails, and so what its record means (how a
-# record ranks, budget.solved_*, is read afresh at every comparison)
-CHECK_FIELDS = (
-    "eval_episodes",
-    "eval_start_jitter_cells",
-    "eval_start_heading_jitter_deg",
-    "check_seed_offset",
-    "check_maps",
-    "check_map_seed",
-    "check_shield_steps",
-)
-
-
 def changed_check_fields(saved: dict[str, Any], cfg: Any) -> list[str]:
-    """The :data:`CHECK_FIELDS` whose value in ``cfg`` differs from the saved config's (a field
-    older than the checkpoint counts at its schema default)."""
-    saved_budget, defaults = saved.get("budget", {}), BudgetConfig()
-    return [
-        name
-        for name in CHECK_FIELDS
-        if saved_budget.get(name, getattr(defaults, name)) != cfg.budget[name]
-    ]
+    """The budget fields whose change since the saved config changes what a greedy check sails
+    (:func:`check_settings`; a field older than the checkpoint counts at its schema default)."""
+    before = SimpleNamespace(**{**asdict(BudgetConfig()), **saved.get("budget", {})})
+    old = check_settings(before, cfg.env.shield_steps)
+    new = check_settings(cfg.budget, cfg.env.shield_steps)
+    return [name for name in new if name in old and old[name] != new[name]]
 
 
-def rechecked(best: dict[str, Any], agent: Agent, cfg: Any, changed: list[str]) -> dict[str, Any]:
-    """The best check of before a resume that changed what the checks sail, its policy sailed
-    again by the new checks, so that the checks after the resume rank against a record of the
-    same kind (the agent keeps its last weights)."""
-    last = copy.deepcopy(agent.greedy_policy.state_dict())
-    agent.greedy_policy.load_state_dict(best["policy"])
-    record = greedy_check(cfg, agent.greedy_policy, cfg.algo.name)
-    agent.greedy_policy.load_state_dict(last)
-    fields = ", ".join(f"budget.{name}" for name in changed)
-    frames = best["frames"]
-    print(
-        f"resume: {fields} changed; the best check so far ({frames} frames), again: "
-        + record_line(record)
-    )
-    return {**best, "record": record}
+def recheck_best(run: Run) -> None:
+    """After a resume that changed what the checks sail, the best check's policy sailed again
+    by the new checks (and confirmed, as any check, where it meets the target), so that the
+    checks after the resume rank against a record of the same kind; the agent keeps its last
+    weights."""
+    best, budget = run.best, run.cfg.budget
+    last = copy.deepcopy(run.agent.greedy_policy.state_dict())
+    try:
+        run.agent.greedy_policy.load_state_dict(best["policy"])
+        record = greedy_check(run.cfg, run.agent.greedy_policy, run.cfg.algo.name)
+        fields = ", ".join(f"budget.{name}" for name in run.check_changes)
+        run.bar.write(
+            f"resume: {fields} changed; the best check so far ({best['frames']} frames),"
+            f" again: {record_line(record)}"
+        )
+        if is_solved(record, budget):
+            record, _ = confirm(run, record)
+        run.best = {**best, "record": record}
+    finally:
+        run.agent.greedy_policy.load_state_dict(last)
 
 
 def check_cadence(cfg: Any) -> int:
@@ -458,8 +453,10 @@ def check_greedy(run: Run) -> bool:
     run.bar.write(greedy_line(record, frames))
     run.log(numbers(record, "greedy/"), frames)
     solved = is_solved(record, budget)
-    if solved and ranks_above_best(run, record):  # it ranks by a confirmation that misses
-        record, solved = confirm(run, record)
+    # confirmed where it would be the best, or would stop a run no confirmed check has solved
+    # (a best sailed again after a resume can meet the target unconfirmed, and ties rank equal)
+    if solved and (ranks_above_best(run, record) or "solved_at_frames" not in run.counters):
+        record, solved = confirm(run, record)  # it ranks by a confirmation that misses
     if ranks_above_best(run, record):
         policy = copy.deepcopy(run.agent.greedy_policy.state_dict())
         run.best = {"frames": frames, "record": record, "policy": policy}
