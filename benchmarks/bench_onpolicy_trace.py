@@ -1,7 +1,8 @@
 """What an on-policy learner's first batches do: per batch, the mean steering action, the
 policy's loc and scale (first action dimension, before tanh), the turns so far, the mean
-of every reward term and the critic's mean value against its GAE target (in the learner's
-reward units: ``algo.reward_scale`` times the env's).
+of every reward term, the critic's mean value against its GAE target (in the learner's
+reward units: ``algo.reward_scale`` times the env's), the actor's rate and, with
+``algo.target_kl``, the KL the batch moved the policy by.
 
     python benchmarks/bench_onpolicy_trace.py [--batches 30] [overrides ...]
 
@@ -49,8 +50,13 @@ def main() -> None:
             "turns": float(batch["next", "turns"].float().mean()),
             "reward": float(batch["next", "reward"].mean()),
             **{f"r_{k}": float(terms[k].mean()) for k in terms.keys()},  # noqa: SIM118
-            # the learner's: the critic's mean value against its GAE target, and |advantage|
-            **{k: stats[k] for k in ("value", "value_target", "advantage_abs") if k in stats},
+            # the learner's: the critic's mean value against its GAE target, |advantage|, the
+            # actor's rate and (with algo.target_kl) the batch's policy KL
+            **{
+                k: stats[k]
+                for k in ("value", "value_target", "advantage_abs", "kl", "actor_lr")
+                if k in stats
+            },
         }
         rows.append(row)
         tqdm.write(" ".join(f"{k}={v:.3g}" for k, v in row.items()))

@@ -99,6 +99,9 @@ def test_defaults():
         ("max_grad_norm", 0.0, "algo.max_grad_norm"),
         ("init_scale", 1e-5, "algo.init_scale"),
         ("hidden_sizes", [], "algo.hidden_sizes"),
+        ("target_kl", 0.0, "algo.target_kl"),
+        ("kl_rate_factor", 1.0, "algo.kl_rate_factor"),
+        ("kl_max_lr", 1e-6, "algo.kl_max_lr: 1e-06 must be > kl_min_lr=1e-06"),
     ],
 )
 def test_construction_checks_name_the_field(field, value, match):
@@ -256,12 +259,14 @@ def test_greedy_is_deterministic_and_stochastic_stays_valid(spec):
 
 
 def test_lr_annealing():
-    cfg = small_cfg(anneal_lr=True, lr=1e-3, lr_annealing_frames=1000)
+    cfg = small_cfg(anneal_lr=True, target_kl=None, lr=1e-3, lr_annealing_frames=1000)
     assert a2c.learning_rates(cfg, 0) == pytest.approx((1e-3, 1e-3))
     assert a2c.learning_rates(cfg, 250) == pytest.approx((0.75e-3, 0.75e-3))
     assert a2c.learning_rates(cfg, 5000) == (0.0, 0.0)
     assert a2c.learning_rates(small_cfg(), 5000) == pytest.approx((1e-3, 1e-3))
-    own = small_cfg(anneal_lr=True, lr=1e-3, actor_lr=1e-4, lr_annealing_frames=1000)
+    own = small_cfg(
+        anneal_lr=True, target_kl=None, lr=1e-3, actor_lr=1e-4, lr_annealing_frames=1000
+    )
     assert a2c.learning_rates(own, 250) == pytest.approx((0.75e-4, 0.75e-3))
 
 
@@ -285,6 +290,55 @@ def test_actor_lr_moves_only_the_actor_at_its_own_rate():
     critic_moves = [(p.detach() - b).abs().max() for p, b in pairs]
     assert max(actor_moves) <= 1e-5 * 1.001 and max(actor_moves) > 0.5e-5
     assert max(critic_moves) <= 1e-3 * 1.001 and max(critic_moves) > 0.5e-3
+
+
+def test_target_kl_and_annealing_both_setting_the_actor_rate_are_refused():
+    match = "algo.anneal_lr: true sets the actor's rate, which algo.target_kl=0.01 adapts"
+    with pytest.raises(UsvConfigError, match=match):
+        small_cfg(target_kl=0.01, anneal_lr=True)
+
+
+def test_policy_distribution_is_the_normal_before_the_tanh_and_its_kl_is_closed_form():
+    """The Normal the actor's loc and scale outputs define (TanhNormal's root), and its KL
+    against the closed form KL(N(m0, s0) || N(m1, s1)) = log(s1 / s0) + (s0^2 + (m0 - m1)^2)
+    / (2 s1^2) - 1/2, summed over the two action dimensions and averaged over the states."""
+    torch.manual_seed(0)
+    cfg = small_cfg()
+    actor = a2c.make_actor(cfg, OBS_DIM, BOX)
+    batch = TensorDict({"observation": torch.randn(5, 3, OBS_DIM)}, [5, 3])
+    with torch.no_grad():
+        out = actor.module[0](batch.clone())  # the loc and scale, before any distribution
+    dist = a2c.policy_distribution(actor, batch)
+    torch.testing.assert_close(dist.loc, out["loc"])
+    torch.testing.assert_close(dist.scale, out["scale"])
+    m0, s0 = torch.tensor([[0.0, 1.0]]), torch.tensor([[1.0, 0.5]])
+    m1, s1 = torch.tensor([[1.0, 1.0]]), torch.tensor([[2.0, 0.5]])
+    hand = (math.log(2.0) + (1.0 + 1.0) / 8 - 0.5) + 0.0  # the second dimension: equal
+    got = a2c.mean_kl(torch.distributions.Normal(m0, s0), torch.distributions.Normal(m1, s1))
+    assert got == pytest.approx(hand)
+    logits0, logits1 = torch.tensor([[0.0, 0.0]]), torch.tensor([[math.log(3.0), 0.0]])
+    hand = 0.5 * math.log(0.5 / 0.75) + 0.5 * math.log(0.5 / 0.25)  # p = (.5, .5), q = (.75, .25)
+    got = a2c.mean_kl(
+        torch.distributions.Categorical(logits=logits0),
+        torch.distributions.Categorical(logits=logits1),
+    )
+    assert got == pytest.approx(hand)
+
+
+@pytest.mark.parametrize(
+    ("rate", "kl", "expected"),
+    [
+        (1e-3, 0.03, 1e-3 / 1.5),  # above 2 x target: slower
+        (1e-3, 0.004, 1.5e-3),  # below target / 2: faster
+        (1e-3, 0.01, 1e-3),  # within: unchanged
+        (1e-3, 0.02, 1e-3),  # at 2 x target: unchanged
+        (1.2e-6, 1.0, 1e-6),  # never below kl_min_lr
+        (9e-3, 0.0, 1e-2),  # never above kl_max_lr
+    ],
+)
+def test_adapted_rate_by_hand(rate, kl, expected):
+    cfg = small_cfg(target_kl=0.01)
+    assert a2c.adapted_rate(cfg, rate, kl) == pytest.approx(expected)
 
 
 # --------------------------------------------------------------------------- the real env
@@ -385,6 +439,39 @@ def test_reward_scale_multiplies_the_rewards_gae_sees(composed):
     assert torch.equal(batch["next", "reward"], rewards)  # the logged rewards stay the env's
 
 
+def test_target_kl_adapts_the_actor_rate_to_the_kl_the_batch_moved_the_policy_by(composed):
+    """The stats' KL is KL(policy before || after) on the batch's observations, computed here
+    from a copy of the actor taken before the step; the next batch's actor rate is the first
+    rate divided or multiplied by 1.5 as that KL says; the critic keeps ``lr``."""
+    import copy
+
+    agent, batch, _ = agent_and_batch(composed, "kinematic")  # A2C's default target_kl: 0.01
+    assert agent.cfg.target_kl == 0.01
+    before = copy.deepcopy(agent.actor)
+    stats = agent.learn(batch.clone(), frames=16)
+    obs = TensorDict({"observation": batch["observation"]}, batch.shape)
+    with torch.no_grad():
+        old, new = before.module[0](obs.clone()), agent.actor.module[0](obs.clone())
+    hand = (
+        (
+            torch.log(new["scale"] / old["scale"])
+            + (old["scale"] ** 2 + (old["loc"] - new["loc"]) ** 2) / (2 * new["scale"] ** 2)
+            - 0.5
+        )
+        .sum(-1)
+        .mean()
+    )
+    assert stats["kl"] == pytest.approx(float(hand), rel=1e-4)
+    assert stats["actor_lr"] == 1e-3
+    expected = 1e-3 / 1.5 if stats["kl"] > 0.02 else 1.5e-3 if stats["kl"] < 0.005 else 1e-3
+    assert agent.adapted_actor_lr == pytest.approx(expected)
+    second = agent.learn(batch.clone(), frames=32)
+    assert second["actor_lr"] == pytest.approx(expected)
+    assert [g["lr"] for g in agent.optimizer.param_groups] == pytest.approx([expected, 1e-3])
+    unadapted = agent_and_batch(composed, "kinematic", "algo.target_kl=null")[0]
+    assert "kl" not in unadapted.learn(batch.clone(), frames=16)
+
+
 def test_random_warmup_batches_are_not_learned(composed):
     agent, batch, _ = agent_and_batch(composed, "discrete5")
     agent.random_frames = 32
@@ -415,6 +502,18 @@ def test_state_dict_round_trip(composed):
         a.learn(batch.clone(), frames=32)
     for p, q in zip(agent.loss.parameters(), other.loss.parameters(), strict=True):
         torch.testing.assert_close(p, q)
+
+
+def test_the_adapted_actor_rate_survives_a_checkpoint(composed):
+    agent, batch, env = agent_and_batch(composed, "kinematic", "algo.target_kl=1e-9")
+    agent.learn(batch, frames=16)  # any KL is above 2e-9: the rate falls to 1e-3 / 1.5
+    buffer = io.BytesIO()
+    torch.save(agent.state_dict(), buffer)
+    buffer.seek(0)
+    other = A2CAgent(agent.cfg, env)
+    other.load_state_dict(torch.load(buffer, weights_only=False))
+    assert other.adapted_actor_lr == pytest.approx(1e-3 / 1.5) == agent.adapted_actor_lr
+    assert other.learn(batch.clone(), frames=32)["actor_lr"] == pytest.approx(1e-3 / 1.5)
 
 
 def test_a_checkpoint_with_one_optimiser_group_still_loads():

@@ -19,6 +19,8 @@ Per batch, with ``V`` the critic, ``r`` the env's reward times ``reward_scale``,
            - entropy_coef mean(H[pi(. | s_t)])
 
 ``A_t`` is standardised over the batch when ``normalize_advantage`` (the critic target is not).
+With ``target_kl`` the actor's rate is adapted after every batch to the KL between the policy
+before and after its gradient steps, on the batch's states (rsl_rl's adaptive schedule).
 """
 
 from __future__ import annotations
@@ -74,6 +76,14 @@ class OnPolicyConfig(common.ExecutionConfig):
     # no Adam moments for it), so that the first advantages to move the policy come from a
     # critic that has learned some values; 0: both learn from the first batch
     actor_start_frames: int = ranged(0, ge=0)
+    # the actor's rate adapted after every batch so that a batch moves the policy by about this
+    # KL (rsl_rl's adaptive schedule): divided by kl_rate_factor after a batch whose KL was above
+    # 2 target_kl, multiplied after one below target_kl / 2, kept within [kl_min_lr, kl_max_lr];
+    # it starts at actor_lr (or lr); None: the rates as set
+    target_kl: float | None = ranged(None, gt=0)
+    kl_rate_factor: float = ranged(1.5, gt=1)
+    kl_min_lr: float = ranged(1e-6, gt=0)
+    kl_max_lr: float = ranged(1e-2, gt=0)
     anneal_lr: bool = False  # decay lr linearly to 0 over lr_annealing_frames
     lr_annealing_frames: int = ranged(1_000_000, ge=1)
     max_grad_norm: float | None = ranged(0.5, gt=0)  # L2 clip over all parameters; None: none
@@ -105,6 +115,15 @@ class OnPolicyConfig(common.ExecutionConfig):
             raise UsvConfigError(
                 f"algo.init_scale: {self.init_scale} must be > min_scale={self.min_scale}"
             )
+        if not self.kl_max_lr > self.kl_min_lr:
+            raise UsvConfigError(
+                f"algo.kl_max_lr: {self.kl_max_lr} must be > kl_min_lr={self.kl_min_lr}"
+            )
+        if self.target_kl is not None and self.anneal_lr:
+            raise UsvConfigError(
+                f"algo.anneal_lr: true sets the actor's rate, which algo.target_kl="
+                f"{self.target_kl} adapts; add algo.target_kl=null to anneal"
+            )
 
 
 @dataclass
@@ -113,6 +132,14 @@ class A2CConfig(OnPolicyConfig):
 
     name: str = "a2c"
     updates_per_batch: int = ranged(1, ge=1)  # gradient steps on each whole batch (1 = A2C)
+    # the actor's rate held to a policy KL of 0.01 a batch, with PPO's reward scale and starting
+    # spread, over 3M frames: collision-free on seeds 0 and 4 of the paper map, where the same
+    # without the KL schedule and the 1M-frame defaults of before reached the goal on none
+    # (README, "A2C with an adaptive rate")
+    target_kl: float | None = ranged(0.01, gt=0)
+    reward_scale: float = ranged(0.01, gt=0)
+    init_scale: float = ranged(1.0, gt=0)
+    total_frames: int = ranged(3_000_000, ge=1)
 
 
 def make_actor(cfg: OnPolicyConfig, obs_dim: int, action_spec: TensorSpec) -> ProbabilisticActor:
@@ -212,6 +239,38 @@ def gradient_step(
     return stats
 
 
+@torch.no_grad()
+def policy_distribution(
+    actor: ProbabilisticActor, batch: TensorDictBase
+) -> torch.distributions.Distribution:
+    """The policy on the batch's observations: its Normal before the tanh (a bijection, so the
+    KL between two squashed policies is the KL between their Normals), or its categorical."""
+    dist = actor.get_dist(batch.select("observation").clone())
+    if hasattr(dist, "root_dist"):
+        normal = dist.root_dist
+        return torch.distributions.Normal(normal.loc.clone(), normal.scale.clone())
+    return torch.distributions.Categorical(logits=dist.logits.clone())
+
+
+def mean_kl(
+    before: torch.distributions.Distribution, after: torch.distributions.Distribution
+) -> float:
+    """KL(before || after), summed over the action dimensions, averaged over the states."""
+    kl = torch.distributions.kl_divergence(before, after)
+    if isinstance(before, torch.distributions.Normal):
+        kl = kl.sum(-1)
+    return float(kl.mean())
+
+
+def adapted_rate(cfg: OnPolicyConfig, rate: float, kl: float) -> float:
+    """The actor's next rate after a batch that moved the policy by ``kl`` (``target_kl``)."""
+    if kl > 2 * cfg.target_kl:
+        return max(cfg.kl_min_lr, rate / cfg.kl_rate_factor)
+    if kl < cfg.target_kl / 2:
+        return min(cfg.kl_max_lr, rate * cfg.kl_rate_factor)
+    return rate
+
+
 class OnPolicyAgent(common.CollectingAgent):
     """An :class:`usv_rl.algos.Agent` that computes GAE on every batch, takes the learner's
     :meth:`gradient_steps` on it and drops it. ``build_loss`` makes the learner's loss."""
@@ -234,6 +293,7 @@ class OnPolicyAgent(common.CollectingAgent):
             log_prob_key = self.loss.tensor_keys.sample_log_prob
             self._policy = CorrelatedSampling(self.actor, cfg.noise_correlation, log_prob_key)
         self.random_frames = cfg.init_random_frames
+        self.adapted_actor_lr: float | None = None  # with target_kl, from the first batch on
         # one gradient step, compiled and under autocast as configured
         self.step = common.accelerated(gradient_step, cfg, self.device)
 
@@ -246,6 +306,10 @@ class OnPolicyAgent(common.CollectingAgent):
     def learn(self, batch: TensorDictBase, frames: int) -> dict[str, float]:
         """GAE on the batch, then the learner's gradient steps on it."""
         rates = learning_rates(self.cfg, frames)
+        if self.cfg.target_kl is not None:
+            if self.adapted_actor_lr is None:
+                self.adapted_actor_lr = rates[0]
+            rates = (self.adapted_actor_lr, rates[1])
         for group, lr in zip(self.optimizer.param_groups, rates, strict=True):
             group["lr"] = lr
         # a batch that starts within actor_start_frames trains the critic alone
@@ -261,7 +325,13 @@ class OnPolicyAgent(common.CollectingAgent):
         stats["advantage_abs"] = float(data["advantage"].abs().mean())
         stats["value"] = float(data["state_value"].mean())
         stats["value_target"] = float(data["value_target"].mean())
-        return {**stats, **common.mean_stats(self.gradient_steps(data, train_actor))}
+        adapt = self.cfg.target_kl is not None and train_actor
+        before = policy_distribution(self.actor, data) if adapt else None
+        stats.update(common.mean_stats(self.gradient_steps(data, train_actor)))
+        if adapt:
+            stats["kl"] = mean_kl(before, policy_distribution(self.actor, data))
+            self.adapted_actor_lr = adapted_rate(self.cfg, self.adapted_actor_lr, stats["kl"])
+        return stats
 
     def gradient_steps(self, data: TensorDictBase, train_actor: bool) -> list[dict[str, float]]:
         """The gradient steps on a batch with its advantages (the critic's alone unless
@@ -269,12 +339,17 @@ class OnPolicyAgent(common.CollectingAgent):
         raise NotImplementedError(type(self).__name__)
 
     def state_dict(self) -> dict[str, Any]:
-        """Actor and critic parameters and the optimiser state."""
-        return {"loss": self.loss.state_dict(), "optimizer": self.optimizer.state_dict()}
+        """Actor and critic parameters, the optimiser state and the adapted actor rate."""
+        return {
+            "loss": self.loss.state_dict(),
+            "optimizer": self.optimizer.state_dict(),
+            "adapted_actor_lr": self.adapted_actor_lr,
+        }
 
     def load_state_dict(self, state: Mapping[str, Any]) -> None:
         """Restore what :meth:`state_dict` saved."""
         self.loss.load_state_dict(state["loss"])
+        self.adapted_actor_lr = state.get("adapted_actor_lr")  # absent: saved before target_kl
         optimizer = state["optimizer"]
         if len(optimizer["param_groups"]) == 1:  # saved before the actor had a group of its own
             (group,) = optimizer["param_groups"]
