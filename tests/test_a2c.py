@@ -84,6 +84,14 @@ def test_defaults():
     assert (cfg.gae_lambda, cfg.entropy_coef, cfg.critic_coef) == (0.95, 0.001, 0.5)
     # hundreds of boats, 8 steps each per batch: what a batched simulator is for
     assert (cfg.num_envs, cfg.frames_per_batch, cfg.init_random_frames) == (256, 2048, 0)
+    # the actor's rate held to a policy KL of 0.01 a batch, PPO's reward scale and spread, 3M frames
+    assert (cfg.target_kl, cfg.reward_scale, cfg.init_scale) == (0.01, 0.01, 1.0)
+    assert (cfg.total_frames, cfg.kl_rate_factor, cfg.kl_min_lr, cfg.kl_max_lr) == (
+        3_000_000,
+        1.5,
+        1e-6,
+        1e-2,
+    )
 
 
 @pytest.mark.parametrize(
@@ -333,7 +341,9 @@ def test_policy_distribution_is_the_normal_before_the_tanh_and_its_kl_is_closed_
         (1e-3, 0.01, 1e-3),  # within: unchanged
         (1e-3, 0.02, 1e-3),  # at 2 x target: unchanged
         (1.2e-6, 1.0, 1e-6),  # never below kl_min_lr
-        (9e-3, 0.0, 1e-2),  # never above kl_max_lr
+        (9e-3, 0.001, 1e-2),  # never above kl_max_lr
+        (1e-3, 0.0, 1e-3),  # a step that did not move the policy says nothing: unchanged
+        (1e-3, float("nan"), 1e-3),  # nor does a NaN
     ],
 )
 def test_adapted_rate_by_hand(rate, kl, expected):
@@ -470,6 +480,35 @@ def test_target_kl_adapts_the_actor_rate_to_the_kl_the_batch_moved_the_policy_by
     assert [g["lr"] for g in agent.optimizer.param_groups] == pytest.approx([expected, 1e-3])
     unadapted = agent_and_batch(composed, "kinematic", "algo.target_kl=null")[0]
     assert "kl" not in unadapted.learn(batch.clone(), frames=16)
+
+
+def test_the_adapted_rate_starts_within_its_bounds_and_waits_for_the_actor(composed):
+    """A first rate above ``kl_max_lr`` starts at it; batches that train the critic alone
+    (``actor_start_frames``) measure no KL and leave the rate as it was."""
+    agent, batch, _ = agent_and_batch(composed, "kinematic", "algo.actor_lr=0.5")
+    assert agent.learn(batch.clone(), frames=16)["actor_lr"] == 1e-2
+    agent, batch, _ = agent_and_batch(composed, "kinematic", "algo.actor_start_frames=32")
+    for frames in (16, 32):  # batches starting at frames 0 and 16: the critic alone
+        stats = agent.learn(batch.clone(), frames=frames)
+        assert "kl" not in stats and stats["actor_lr"] == 0.0
+        assert agent.adapted_actor_lr == 1e-3
+    assert "kl" in agent.learn(batch.clone(), frames=48)
+
+
+def test_an_a2c_run_saved_before_the_adaptive_rate_reads_back_without_it():
+    """A saved A2C config that lacks ``target_kl`` (saved before e75f9f5) comes back with the
+    schedule off, as it trained, and with ``anneal_lr`` (refused beside the schedule) intact;
+    one that has the field keeps it."""
+    from dataclasses import asdict
+
+    from usv_rl.saved_config import read_saved_config
+
+    old = asdict(A2CConfig())
+    del old["target_kl"]
+    old["anneal_lr"] = True
+    back = read_saved_config({"algo": old})
+    assert back.algo.target_kl is None and back.algo.anneal_lr is True
+    assert read_saved_config({"algo": asdict(A2CConfig())}).algo.target_kl == 0.01
 
 
 def test_random_warmup_batches_are_not_learned(composed):

@@ -2,9 +2,10 @@
 
 Checkpoints, ``config.yaml`` files and MLflow runs keep the resolved config a run was trained
 with. Schemas change between versions, so reading one back is lenient: a field the saved config
-lacks takes today's default, and one that no longer exists is dropped with a warning (such as
-``env.kinematic.speed_control``, which ``env.speed_control`` always overrode). Every node still
-gets its schema's type and range checks.
+lacks takes today's default (or, for a field whose default changes what a run does, the value
+of before it: ``ADDED_SINCE_SAVED``), and one that no longer exists is dropped with a warning
+(such as ``env.kinematic.speed_control``, which ``env.speed_control`` always overrode). Every
+node still gets its schema's type and range checks.
 """
 
 from __future__ import annotations
@@ -26,6 +27,10 @@ from usv_rl.rewards import RewardConfig
 from usv_rl.tracking import LoggerConfig
 from usv_rl.traffic import TrafficConfig
 
+# Fields added to a learner's schema with a default that changes what a run does, and the
+# value that sails a run saved before them as it ran (where its saved config lacks the field).
+ADDED_SINCE_SAVED = {"a2c": {"target_kl": None}}  # e75f9f5: A2C's adaptive actor rate
+
 NODES = {
     "map": MapConfig,
     "env": EnvConfig,
@@ -46,6 +51,7 @@ def read_saved_config(saved: Mapping[str, Any]) -> DictConfig:
         if key in NODES:
             nodes[key] = _onto(NODES[key], value, key, dropped)
         elif key == "algo" and isinstance(value, Mapping) and value.get("name") in ALGORITHMS:
+            value = {**ADDED_SINCE_SAVED.get(value["name"], {}), **value}
             nodes[key] = _onto(ALGORITHMS[value["name"]][0], value, key, dropped)
         else:
             nodes[key] = value

@@ -77,9 +77,10 @@ class OnPolicyConfig(common.ExecutionConfig):
     # critic that has learned some values; 0: both learn from the first batch
     actor_start_frames: int = ranged(0, ge=0)
     # the actor's rate adapted after every batch so that a batch moves the policy by about this
-    # KL (rsl_rl's adaptive schedule): divided by kl_rate_factor after a batch whose KL was above
-    # 2 target_kl, multiplied after one below target_kl / 2, kept within [kl_min_lr, kl_max_lr];
-    # it starts at actor_lr (or lr); None: the rates as set
+    # KL (nats, averaged over the batch's states; rsl_rl's adaptive schedule): divided by
+    # kl_rate_factor after a batch whose KL was above 2 target_kl, multiplied after one in
+    # (0, target_kl / 2), kept within [kl_min_lr, kl_max_lr], from actor_lr (or lr) clamped
+    # into them; the critic keeps lr; None: the rates as set
     target_kl: float | None = ranged(None, gt=0)
     kl_rate_factor: float = ranged(1.5, gt=1)
     kl_min_lr: float = ranged(1e-6, gt=0)
@@ -263,10 +264,12 @@ def mean_kl(
 
 
 def adapted_rate(cfg: OnPolicyConfig, rate: float, kl: float) -> float:
-    """The actor's next rate after a batch that moved the policy by ``kl`` (``target_kl``)."""
+    """The actor's next rate after a batch that moved the policy by ``kl`` (``target_kl``): as
+    rsl_rl's schedule, unchanged at a KL of 0 or NaN. (TorchRL's ``KLAdaptiveLR`` has the rule
+    too, but scales every parameter group, the critic's as well.)"""
     if kl > 2 * cfg.target_kl:
         return max(cfg.kl_min_lr, rate / cfg.kl_rate_factor)
-    if kl < cfg.target_kl / 2:
+    if 0 < kl < cfg.target_kl / 2:
         return min(cfg.kl_max_lr, rate * cfg.kl_rate_factor)
     return rate
 
@@ -308,7 +311,7 @@ class OnPolicyAgent(common.CollectingAgent):
         rates = learning_rates(self.cfg, frames)
         if self.cfg.target_kl is not None:
             if self.adapted_actor_lr is None:
-                self.adapted_actor_lr = rates[0]
+                self.adapted_actor_lr = min(max(rates[0], self.cfg.kl_min_lr), self.cfg.kl_max_lr)
             rates = (self.adapted_actor_lr, rates[1])
         for group, lr in zip(self.optimizer.param_groups, rates, strict=True):
             group["lr"] = lr
