@@ -110,3 +110,39 @@ def test_learn_takes_epochs_times_minibatches_steps(monkeypatch):
     stats = agent.learn(batch, frames=16)
     assert calls == [torch.Size([8])] * 4
     assert {"loss_objective", "loss_critic", "clip_fraction", "kl_approx"} <= set(stats)
+
+
+def test_ppo_with_target_kl_measures_the_kl_after_all_its_epochs():
+    """PPO's schedule is off by default; with ``algo.target_kl`` its KL is the policy's move
+    over the whole batch's epochs (a copy of the actor before against after, in closed form)."""
+    import copy
+
+    from usv_rl import compose, make_env
+    from usv_rl.algos import make_agent
+
+    common = ["algo=ppo", "algo.hidden_sizes=[16,16]", "algo.num_envs=4"]
+    common += ["algo.frames_per_batch=16", "algo.minibatch_size=8", "algo.epochs=2"]
+    assert compose(common).algo.target_kl is None
+    cfg = compose([*common, "algo.target_kl=1e-9"])
+    torch.manual_seed(0)
+    env = make_env(cfg, batch_size=4, seed=0)
+    agent = make_agent(cfg.algo, env)
+    collector = agent.make_collector(env, total_frames=16)
+    batch = next(iter(collector))
+    collector.shutdown()
+    before = copy.deepcopy(agent.actor)
+    stats = agent.learn(batch.clone(), frames=16)
+    obs = TensorDict({"observation": batch["observation"]}, batch.shape)
+    with torch.no_grad():
+        old, new = before.module[0](obs.clone()), agent.actor.module[0](obs.clone())
+    hand = (
+        (
+            torch.log(new["scale"] / old["scale"])
+            + (old["scale"] ** 2 + (old["loc"] - new["loc"]) ** 2) / (2 * new["scale"] ** 2)
+            - 0.5
+        )
+        .sum(-1)
+        .mean()
+    )
+    assert stats["kl"] == pytest.approx(float(hand), rel=1e-4)
+    assert agent.adapted_actor_lr == pytest.approx(1e-3 / 1.5)  # any move is above 2e-9
