@@ -181,3 +181,20 @@ def twin_q_values(critic, stacked_params, obs, action):
             td = TensorDict({"observation": obs, "action": action}, [obs.shape[0]])
             out.append(net(td)["state_action_value"].squeeze(-1))
     return torch.stack(out)
+
+
+def policy_kl_by_hand(before, after, batch) -> float:
+    """KL(before || after) of two stochastic actors on a batch's observations, in closed form
+    from their loc and scale outputs: log(s1 / s0) + (s0^2 + (m0 - m1)^2) / (2 s1^2) - 1/2,
+    summed over the action dimensions and averaged over the states."""
+    from tensordict import TensorDict
+
+    obs = TensorDict({"observation": batch["observation"]}, batch.shape)
+    with torch.no_grad():
+        old, new = before.module[0](obs.clone()), after.module[0](obs.clone())
+    kl = (
+        torch.log(new["scale"] / old["scale"])
+        + (old["scale"] ** 2 + (old["loc"] - new["loc"]) ** 2) / (2 * new["scale"] ** 2)
+        - 0.5
+    )
+    return float(kl.sum(-1).mean())

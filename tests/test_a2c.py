@@ -8,6 +8,7 @@ import math
 
 import pytest
 import torch
+from conftest import policy_kl_by_hand
 from omegaconf import OmegaConf
 from tensordict import TensorDict
 from torchrl.data import Bounded, Categorical, OneHot
@@ -459,19 +460,8 @@ def test_target_kl_adapts_the_actor_rate_to_the_kl_the_batch_moved_the_policy_by
     assert agent.cfg.target_kl == 0.01
     before = copy.deepcopy(agent.actor)
     stats = agent.learn(batch.clone(), frames=16)
-    obs = TensorDict({"observation": batch["observation"]}, batch.shape)
-    with torch.no_grad():
-        old, new = before.module[0](obs.clone()), agent.actor.module[0](obs.clone())
-    hand = (
-        (
-            torch.log(new["scale"] / old["scale"])
-            + (old["scale"] ** 2 + (old["loc"] - new["loc"]) ** 2) / (2 * new["scale"] ** 2)
-            - 0.5
-        )
-        .sum(-1)
-        .mean()
-    )
-    assert stats["kl"] == pytest.approx(float(hand), rel=1e-4)
+    hand = policy_kl_by_hand(before, agent.actor, batch)
+    assert stats["kl"] == pytest.approx(hand, rel=1e-4)
     assert stats["actor_lr"] == 1e-3
     expected = 1e-3 / 1.5 if stats["kl"] > 0.02 else 1.5e-3 if stats["kl"] < 0.005 else 1e-3
     assert agent.adapted_actor_lr == pytest.approx(expected)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pytest
 import torch
+from conftest import policy_kl_by_hand
 from tensordict import TensorDict
 from torchrl.data import Bounded
 
@@ -132,17 +133,6 @@ def test_ppo_with_target_kl_measures_the_kl_after_all_its_epochs():
     collector.shutdown()
     before = copy.deepcopy(agent.actor)
     stats = agent.learn(batch.clone(), frames=16)
-    obs = TensorDict({"observation": batch["observation"]}, batch.shape)
-    with torch.no_grad():
-        old, new = before.module[0](obs.clone()), agent.actor.module[0](obs.clone())
-    hand = (
-        (
-            torch.log(new["scale"] / old["scale"])
-            + (old["scale"] ** 2 + (old["loc"] - new["loc"]) ** 2) / (2 * new["scale"] ** 2)
-            - 0.5
-        )
-        .sum(-1)
-        .mean()
-    )
-    assert stats["kl"] == pytest.approx(float(hand), rel=1e-4)
+    hand = policy_kl_by_hand(before, agent.actor, batch)
+    assert stats["kl"] == pytest.approx(hand, rel=1e-4)
     assert agent.adapted_actor_lr == pytest.approx(1e-3 / 1.5)  # any move is above 2e-9
