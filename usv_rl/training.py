@@ -26,9 +26,8 @@ import sys
 import time
 from collections import deque
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
-from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -40,7 +39,6 @@ from tqdm.auto import tqdm
 
 from usv_rl.algos import Agent, make_agent, restore_agent, select_policy
 from usv_rl.algos.common import whole_batches
-from usv_rl.budget import BudgetConfig
 from usv_rl.checkpoint import CHECKPOINT_NAME, RunLock, load_checkpoint, save_checkpoint
 from usv_rl.devices import machine
 from usv_rl.env import make_env, worker_env_factories
@@ -56,6 +54,7 @@ from usv_rl.evaluation import (
 from usv_rl.jsonfile import write_json
 from usv_rl.plots import plot_curves, save_png
 from usv_rl.rewards import REWARD_TERMS
+from usv_rl.saved_config import read_saved_config
 from usv_rl.tracking import (
     CHECKPOINT_TAG,
     TrackingLogger,
@@ -325,8 +324,9 @@ def set_up(cfg: Any, run_dir: Path, overrides: list[str]) -> Run:
 
 def changed_check_fields(saved: dict[str, Any], cfg: Any) -> list[str]:
     """The budget fields whose change since the saved config changes what a greedy check sails
-    (:func:`check_settings`; a field older than the checkpoint counts at its schema default)."""
-    before = SimpleNamespace(**{**asdict(BudgetConfig()), **saved.get("budget", {})})
+    (:func:`check_settings`; a field older than the checkpoint counts at its schema default, as
+    :func:`usv_rl.saved_config.read_saved_config` reads it)."""
+    before = read_saved_config({"budget": saved.get("budget", {})}).budget
     old = check_settings(before, cfg.env.shield_steps)
     new = check_settings(cfg.budget, cfg.env.shield_steps)
     return [name for name in new if name in old and old[name] != new[name]]

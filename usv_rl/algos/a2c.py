@@ -246,11 +246,8 @@ def policy_distribution(
 ) -> torch.distributions.Distribution:
     """The policy on the batch's observations: its Normal before the tanh (a bijection, so the
     KL between two squashed policies is the KL between their Normals), or its categorical."""
-    dist = actor.get_dist(batch.select("observation").clone())
-    if hasattr(dist, "root_dist"):
-        normal = dist.root_dist
-        return torch.distributions.Normal(normal.loc.clone(), normal.scale.clone())
-    return torch.distributions.Categorical(logits=dist.logits.clone())
+    dist = actor.get_dist(batch.select("observation"))  # a new tensordict: the batch keeps its keys
+    return getattr(dist, "root_dist", dist)  # TanhNormal's Normal; the categorical as it is
 
 
 def mean_kl(
