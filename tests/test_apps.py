@@ -102,3 +102,27 @@ def test_table4_moves_a_seed_folder_of_another_run_aside(monkeypatch, tmp_path):
     (aside,) = (out / "astar").glob("seed0.replaced-*")
     assert (aside / "checkpoint.pt").read_bytes() == b"an interrupted run"
     assert run["method"] == "astar" and (seed_dir / "table4_run.json").is_file()
+
+
+def test_table4_reuses_a_run_saved_before_a_field_was_added(tmp_path):
+    """A finished run whose saved config lacks a field read back at its default is this
+    config's run; one that lacks A2C's target_kl ran without the adaptive rate, so it is not."""
+    from usv_rl.config import compose
+    from usv_rl.runs import RUN_FILE, container, reusable
+
+    def saved_without(job, node, field):
+        config = container(job)
+        del config[node][field]
+        (tmp_path / RUN_FILE).write_text(json.dumps({"method": "a2c", "config": config}))
+
+    job = compose(["preset=quick", "algo=a2c", "logger=none", f"out_dir={tmp_path}"], "table4")
+    (tmp_path / RUN_FILE).write_text(json.dumps({"method": "a2c", "config": container(job)}))
+    assert reusable(tmp_path, job)["method"] == "a2c"
+    saved_without(job, "budget", "check_shield_steps")  # its default: what the run did
+    assert reusable(tmp_path, job)["method"] == "a2c"
+    saved_without(job, "algo", "target_kl")  # read back as None, where the job has 0.01
+    assert job.algo.target_kl == 0.01 and reusable(tmp_path, job) is None
+    other = container(job)
+    other["budget"]["solved_success_rate"] = 0.5  # a run of another config
+    (tmp_path / RUN_FILE).write_text(json.dumps({"method": "a2c", "config": other}))
+    assert reusable(tmp_path, job) is None

@@ -273,7 +273,14 @@ def reusable(run_dir: Path, cfg: Any) -> dict[str, Any] | None:
         run = json.loads(path.read_text())
     except json.JSONDecodeError:
         return None
-    if identity(run.get("config")) != identity(container(cfg)):
+    saved = run.get("config")
+    if not isinstance(saved, Mapping):
+        return None
+    try:  # a run saved before a field was added reads back with it, as it ran
+        saved = container(read_saved_config(saved))
+    except UsvConfigError:
+        return None
+    if identity(saved) != identity(container(cfg)):
         return None
     return with_checkpoint(run, run_dir)
 
