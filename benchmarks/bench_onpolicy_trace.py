@@ -1,8 +1,9 @@
 """What an on-policy learner's first batches do: per batch, the mean steering action, the
 policy's loc and scale (first action dimension, before tanh), the turns so far, the mean
 of every reward term, the critic's mean value against its GAE target (in the learner's
-reward units: ``algo.reward_scale`` times the env's), the actor's rate and, with
-``algo.target_kl``, the KL the batch moved the policy by.
+reward units: ``algo.reward_scale`` times the env's), the actor's rate, with
+``algo.target_kl`` the KL the batch moved the policy by, and the seconds its learning took
+(with ``algo.compile=true``, a batch that compiles or recompiles the step stands out).
 
     python benchmarks/bench_onpolicy_trace.py [--batches 30] [overrides ...]
 
@@ -15,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import time
 from pathlib import Path
 
 import torch
@@ -40,7 +42,9 @@ def main() -> None:
     collector = agent.make_collector(env, total_frames=cfg.algo.frames_per_batch * args.batches)
     rows = []
     for i, batch in enumerate(tqdm(collector, total=args.batches, leave=False, mininterval=5)):
+        start = time.perf_counter()
         stats = agent.learn(batch, (i + 1) * batch.numel())
+        learn_s = time.perf_counter() - start
         terms = batch["next", "reward_terms"]
         row = {
             "batch": i,
@@ -57,6 +61,7 @@ def main() -> None:
                 for k in ("value", "value_target", "advantage_abs", "kl", "actor_lr")
                 if k in stats
             },
+            "learn_s": learn_s,
         }
         rows.append(row)
         tqdm.write(" ".join(f"{k}={v:.3g}" for k, v in row.items()))
