@@ -85,8 +85,8 @@ def test_defaults():
     assert (cfg.gae_lambda, cfg.entropy_coef, cfg.critic_coef) == (0.95, 0.001, 0.5)
     # hundreds of boats, 8 steps each per batch: what a batched simulator is for
     assert (cfg.num_envs, cfg.frames_per_batch, cfg.init_random_frames) == (256, 2048, 0)
-    # the actor's rate held to a policy KL of 0.01 a batch, PPO's reward scale and spread, 3M frames
-    assert (cfg.target_kl, cfg.reward_scale, cfg.init_scale) == (0.01, 0.01, 1.0)
+    # the actor's rate held to a policy KL of 0.01, PPO's reward scale, the sweep's spread, 3M
+    assert (cfg.target_kl, cfg.reward_scale, cfg.init_scale) == (0.01, 0.01, 0.3)
     assert (cfg.total_frames, cfg.kl_rate_factor, cfg.kl_min_lr, cfg.kl_max_lr) == (
         3_000_000,
         1.5,

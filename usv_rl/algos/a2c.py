@@ -133,13 +133,12 @@ class A2CConfig(OnPolicyConfig):
 
     name: str = "a2c"
     updates_per_batch: int = ranged(1, ge=1)  # gradient steps on each whole batch (1 = A2C)
-    # the actor's rate held to a policy KL of 0.01 a batch, with PPO's reward scale and starting
-    # spread, over 3M frames: collision-free on seeds 0 and 4 of the paper map, where the same
-    # without the KL schedule and the 1M-frame defaults of before reached the goal on none
-    # (README, "A2C with an adaptive rate")
+    # the actor's rate held to a policy KL of 0.01 a batch, with PPO's reward scale, over 3M
+    # frames: collision-free on seeds 0, 1, 3 and 4 of the paper map with the spread of 0.3 its
+    # tuning sweep ranked first, where the same without the KL schedule and the 1M-frame
+    # defaults of before reached the goal on none (README, "A2C with an adaptive rate")
     target_kl: float | None = ranged(0.01, gt=0)
     reward_scale: float = ranged(0.01, gt=0)
-    init_scale: float = ranged(1.0, gt=0)
     total_frames: int = ranged(3_000_000, ge=1)
 
 
