@@ -126,3 +126,6 @@ def test_table4_reuses_a_run_saved_before_a_field_was_added(tmp_path):
     other["budget"]["solved_success_rate"] = 0.5  # a run of another config
     (tmp_path / RUN_FILE).write_text(json.dumps({"method": "a2c", "config": other}))
     assert reusable(tmp_path, job) is None
+    for broken in ({**container(job), "budget": None}, {**container(job), "algo": {"name": []}}):
+        (tmp_path / RUN_FILE).write_text(json.dumps({"method": "a2c", "config": broken}))
+        assert reusable(tmp_path, job) is None  # a damaged record is rerun, not a crash

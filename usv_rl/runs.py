@@ -278,7 +278,7 @@ def reusable(run_dir: Path, cfg: Any) -> dict[str, Any] | None:
         return None
     try:  # a run saved before a field was added reads back with it, as it ran
         saved = container(read_saved_config(saved))
-    except UsvConfigError:
+    except (UsvConfigError, ValueError, TypeError):  # not a config of today's schemas
         return None
     if identity(saved) != identity(container(cfg)):
         return None

@@ -135,8 +135,9 @@ class A2CConfig(OnPolicyConfig):
     updates_per_batch: int = ranged(1, ge=1)  # gradient steps on each whole batch (1 = A2C)
     # the actor's rate held to a policy KL of 0.01 a batch, with PPO's reward scale, over 3M
     # frames: collision-free on seeds 0, 1, 3 and 4 of the paper map with the spread of 0.3 its
-    # tuning sweep ranked first, where the same without the KL schedule and the 1M-frame
-    # defaults of before reached the goal on none (README, "A2C with an adaptive rate")
+    # tuning sweep ranked first (0 and 4 with a spread of 1.0, none of the two without the KL
+    # schedule); the 1M-frame defaults of before reached the goal on none (README, "A2C with
+    # an adaptive rate", "A2C's spread from its sweep")
     target_kl: float | None = ranged(0.01, gt=0)
     reward_scale: float = ranged(0.01, gt=0)
     total_frames: int = ranged(3_000_000, ge=1)
