@@ -110,22 +110,24 @@ def test_table4_reuses_a_run_saved_before_a_field_was_added(tmp_path):
     from usv_rl.config import compose
     from usv_rl.runs import RUN_FILE, container, reusable
 
-    def saved_without(job, node, field):
+    def reused(config):
+        (tmp_path / RUN_FILE).write_text(json.dumps({"method": "a2c", "config": config}))
+        return reusable(tmp_path, job)
+
+    def without(node, field):
         config = container(job)
         del config[node][field]
-        (tmp_path / RUN_FILE).write_text(json.dumps({"method": "a2c", "config": config}))
+        return config
 
     job = compose(["preset=quick", "algo=a2c", "logger=none", f"out_dir={tmp_path}"], "table4")
-    (tmp_path / RUN_FILE).write_text(json.dumps({"method": "a2c", "config": container(job)}))
-    assert reusable(tmp_path, job)["method"] == "a2c"
-    saved_without(job, "budget", "check_shield_steps")  # its default: what the run did
-    assert reusable(tmp_path, job)["method"] == "a2c"
-    saved_without(job, "algo", "target_kl")  # read back as None, where the job has 0.01
-    assert job.algo.target_kl == 0.01 and reusable(tmp_path, job) is None
+    assert reused(container(job))["method"] == "a2c"
+    # its default: what the run did
+    assert reused(without("budget", "check_shield_steps"))["method"] == "a2c"
+    # read back as None, where the job has 0.01
+    assert job.algo.target_kl == 0.01 and reused(without("algo", "target_kl")) is None
     other = container(job)
     other["budget"]["solved_success_rate"] = 0.5  # a run of another config
-    (tmp_path / RUN_FILE).write_text(json.dumps({"method": "a2c", "config": other}))
-    assert reusable(tmp_path, job) is None
+    assert reused(other) is None
     for broken in ({**container(job), "budget": None}, {**container(job), "algo": {"name": []}}):
-        (tmp_path / RUN_FILE).write_text(json.dumps({"method": "a2c", "config": broken}))
-        assert reusable(tmp_path, job) is None  # a damaged record is rerun, not a crash
+        assert reused(broken) is None  # a damaged record is rerun, not a crash
+    assert reused(None) is None  # a record without a config

@@ -273,12 +273,9 @@ def reusable(run_dir: Path, cfg: Any) -> dict[str, Any] | None:
         run = json.loads(path.read_text())
     except json.JSONDecodeError:
         return None
-    saved = run.get("config")
-    if not isinstance(saved, Mapping):
-        return None
     try:  # a run saved before a field was added reads back with it, as it ran
-        saved = container(read_saved_config(saved))
-    except (UsvConfigError, ValueError, TypeError):  # not a config of today's schemas
+        saved = container(read_saved_config(run.get("config")))
+    except (UsvConfigError, ValueError, TypeError):  # none, or not a config of today's schemas
         return None
     if identity(saved) != identity(container(cfg)):
         return None
