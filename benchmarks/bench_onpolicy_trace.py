@@ -2,8 +2,10 @@
 policy's loc and scale (first action dimension, before tanh), the turns so far, the mean
 of every reward term, the critic's mean value against its GAE target (in the learner's
 reward units: ``algo.reward_scale`` times the env's), the actor's rate, with
-``algo.target_kl`` the KL the batch moved the policy by, and the seconds its learning took
-(with ``algo.compile=true``, a batch that compiles or recompiles the step stands out).
+``algo.target_kl`` the KL the batch moved the policy by (with ``algo.kl_cap``: the KL after the
+pull-back, ``step_kl`` the whole step's, ``kl_halvings`` the halvings), and the seconds its
+learning took (with ``algo.compile=true``, a batch that compiles or recompiles the step stands
+out).
 
     python benchmarks/bench_onpolicy_trace.py [--batches 30] [overrides ...]
 
@@ -58,7 +60,15 @@ def main() -> None:
             # actor's rate and (with algo.target_kl) the batch's policy KL
             **{
                 k: stats[k]
-                for k in ("value", "value_target", "advantage_abs", "kl", "actor_lr")
+                for k in (
+                    "value",
+                    "value_target",
+                    "advantage_abs",
+                    "kl",
+                    "step_kl",
+                    "kl_halvings",
+                    "actor_lr",
+                )
                 if k in stats
             },
             "learn_s": learn_s,

@@ -110,6 +110,8 @@ def test_defaults():
         ("hidden_sizes", [], "algo.hidden_sizes"),
         ("target_kl", 0.0, "algo.target_kl"),
         ("kl_rate_factor", 1.0, "algo.kl_rate_factor"),
+        ("kl_cap", 0.0, "algo.kl_cap"),
+        ("kl_cap_halvings", 0, "algo.kl_cap_halvings"),
         ("kl_max_lr", 1e-6, "algo.kl_max_lr: 1e-06 must be > kl_min_lr=1e-06"),
     ],
 )
@@ -470,6 +472,51 @@ def test_target_kl_adapts_the_actor_rate_to_the_kl_the_batch_moved_the_policy_by
     assert [g["lr"] for g in agent.optimizer.param_groups] == pytest.approx([expected, 1e-3])
     unadapted = agent_and_batch(composed, "kinematic", "algo.target_kl=null")[0]
     assert "kl" not in unadapted.learn(batch.clone(), frames=16)
+
+
+def test_kl_cap_halves_the_actors_move_until_the_batch_moved_the_policy_by_at_most_it(composed):
+    """With ``kl_cap`` the actor ends at start + move / 2^k, the move being the one an uncapped
+    twin (same seed, same batch) takes, k the fewest halvings that bring the closed-form KL
+    within the cap; the rate adapts to the whole move's KL; the critic moves as the twin's."""
+    import copy
+
+    twin, batch, _ = agent_and_batch(composed, "kinematic")
+    start = copy.deepcopy(twin.actor)
+    full = twin.learn(batch.clone(), frames=16)
+    full_kl = policy_kl_by_hand(start, twin.actor, batch)
+    assert full_kl > 1e-5
+    cap = full_kl / 30  # the KL falls about 4x a halving: 3 halvings at least
+    agent, same, _ = agent_and_batch(composed, "kinematic", f"algo.kl_cap={cap}")
+    assert torch.equal(same["observation"], batch["observation"])
+    stats = agent.learn(same.clone(), frames=16)
+    k = stats["kl_halvings"]
+    assert k >= 3 and stats["step_kl"] == pytest.approx(full["kl"], rel=1e-5)
+
+    def halfway(k: int):  # start + (twin's move) / 2^k, by hand
+        actor = copy.deepcopy(start)
+        with torch.no_grad():
+            trio = zip(actor.parameters(), start.parameters(), twin.actor.parameters(), strict=True)
+            for p, s, f in trio:
+                p.copy_(s + (f - s) / 2**k)
+        return actor
+
+    for p, q in zip(agent.actor.parameters(), halfway(k).parameters(), strict=True):
+        torch.testing.assert_close(p, q)
+    assert policy_kl_by_hand(start, halfway(k), batch) <= cap
+    assert policy_kl_by_hand(start, halfway(k - 1), batch) > cap
+    assert stats["kl"] == pytest.approx(policy_kl_by_hand(start, agent.actor, batch), rel=1e-2)
+    assert agent.adapted_actor_lr == pytest.approx(twin.adapted_actor_lr)
+    for p, q in zip(agent.critic.parameters(), twin.critic.parameters(), strict=True):
+        torch.testing.assert_close(p, q)
+    # at most kl_cap_halvings; a cap the move stays within takes none
+    agent, same, _ = agent_and_batch(
+        composed, "kinematic", f"algo.kl_cap={cap}", "algo.kl_cap_halvings=1"
+    )
+    assert agent.learn(same.clone(), frames=16)["kl_halvings"] == 1
+    agent, same, _ = agent_and_batch(composed, "kinematic", f"algo.kl_cap={2 * full_kl}")
+    assert agent.learn(same.clone(), frames=16)["kl_halvings"] == 0
+    for p, q in zip(agent.actor.parameters(), twin.actor.parameters(), strict=True):
+        torch.testing.assert_close(p, q)
 
 
 def test_the_adapted_rate_starts_within_its_bounds_and_waits_for_the_actor(composed):

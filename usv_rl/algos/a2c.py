@@ -85,6 +85,12 @@ class OnPolicyConfig(common.ExecutionConfig):
     kl_rate_factor: float = ranged(1.5, gt=1)
     kl_min_lr: float = ranged(1e-6, gt=0)
     kl_max_lr: float = ranged(1e-2, gt=0)
+    # a batch whose gradient steps moved the policy by more than this KL (nats, as target_kl)
+    # is pulled back along its step: the actor's parameters go half-way back to where the batch
+    # found them, again while the KL stays above, at most kl_cap_halvings times (TRPO's
+    # backtracking line search); target_kl's rate still adapts to the whole step's KL; None: no cap
+    kl_cap: float | None = ranged(None, gt=0)
+    kl_cap_halvings: int = ranged(10, ge=1)
     anneal_lr: bool = False  # decay lr linearly to 0 over lr_annealing_frames
     lr_annealing_frames: int = ranged(1_000_000, ge=1)
     max_grad_norm: float | None = ranged(0.5, gt=0)  # L2 clip over all parameters; None: none
@@ -271,6 +277,29 @@ def adapted_rate(cfg: OnPolicyConfig, rate: float, kl: float) -> float:
     return rate
 
 
+@torch.no_grad()
+def pull_back(
+    cfg: OnPolicyConfig,
+    actor: ProbabilisticActor,
+    params: list[torch.Tensor],
+    start: list[torch.Tensor],
+    before: torch.distributions.Distribution,
+    batch: TensorDictBase,
+    kl: float,
+) -> tuple[float, int]:
+    """Halve the actor's move on a batch (``params`` from ``start``) while the policy's KL from
+    ``before`` on the batch exceeds ``kl_cap``, at most ``kl_cap_halvings`` times; the KL it
+    ends at and the halvings taken."""
+    moves = [p - s for p, s in zip(params, start, strict=True)]
+    fraction, halvings = 1.0, 0
+    while kl > cfg.kl_cap and halvings < cfg.kl_cap_halvings:
+        fraction, halvings = fraction / 2, halvings + 1
+        for p, s, move in zip(params, start, moves, strict=True):
+            p.copy_(s + fraction * move)
+        kl = mean_kl(before, policy_distribution(actor, batch))
+    return kl, halvings
+
+
 class OnPolicyAgent(common.CollectingAgent):
     """An :class:`usv_rl.algos.Agent` that computes GAE on every batch, takes the learner's
     :meth:`gradient_steps` on it and drops it. ``build_loss`` makes the learner's loss."""
@@ -326,11 +355,20 @@ class OnPolicyAgent(common.CollectingAgent):
         stats["value"] = float(data["state_value"].mean())
         stats["value_target"] = float(data["value_target"].mean())
         adapt = self.cfg.target_kl is not None and train_actor
-        before = policy_distribution(self.actor, data) if adapt else None
+        cap = self.cfg.kl_cap is not None and train_actor
+        before = policy_distribution(self.actor, data) if adapt or cap else None
+        actor_params = self.optimizer.param_groups[0]["params"]
+        start = [p.detach().clone() for p in actor_params] if cap else None
         stats.update(common.mean_stats(self.gradient_steps(data, train_actor)))
+        if adapt or cap:
+            stats["kl"] = step_kl = mean_kl(before, policy_distribution(self.actor, data))
+        if cap:
+            stats["kl"], stats["kl_halvings"] = pull_back(
+                self.cfg, self.actor, actor_params, start, before, data, step_kl
+            )
+            stats["step_kl"] = step_kl
         if adapt:
-            stats["kl"] = mean_kl(before, policy_distribution(self.actor, data))
-            self.adapted_actor_lr = adapted_rate(self.cfg, self.adapted_actor_lr, stats["kl"])
+            self.adapted_actor_lr = adapted_rate(self.cfg, self.adapted_actor_lr, step_kl)
         return stats
 
     def gradient_steps(self, data: TensorDictBase, train_actor: bool) -> list[dict[str, float]]:
