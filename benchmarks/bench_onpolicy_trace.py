@@ -2,10 +2,10 @@
 policy's loc and scale (first action dimension, before tanh), the turns so far, the mean
 of every reward term, the critic's mean value against its GAE target (in the learner's
 reward units: ``algo.reward_scale`` times the env's), the actor's rate, with
-``algo.target_kl`` the KL the batch moved the policy by (with ``algo.kl_cap``: the KL after the
-pull-back, ``step_kl`` the whole step's, ``kl_halvings`` the halvings), and the seconds its
-learning took (with ``algo.compile=true``, a batch that compiles or recompiles the step stands
-out).
+``algo.target_kl`` or ``algo.kl_cap`` the KL the batch moved the policy by (with ``kl_cap``: the
+KL after the pull-back, ``step_kl`` the whole step's, ``kl_halvings`` the halvings), and the
+seconds its learning took (with ``algo.compile=true``, a batch that compiles or recompiles the
+step stands out).
 
     python benchmarks/bench_onpolicy_trace.py [--batches 30] [overrides ...]
 
@@ -57,7 +57,7 @@ def main() -> None:
             "reward": float(batch["next", "reward"].mean()),
             **{f"r_{k}": float(terms[k].mean()) for k in terms.keys()},  # noqa: SIM118
             # the learner's: the critic's mean value against its GAE target, |advantage|, the
-            # actor's rate and (with algo.target_kl) the batch's policy KL
+            # actor's rate and (with algo.target_kl or algo.kl_cap) the batch's policy KL
             **{
                 k: stats[k]
                 for k in (

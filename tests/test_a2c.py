@@ -477,7 +477,9 @@ def test_target_kl_adapts_the_actor_rate_to_the_kl_the_batch_moved_the_policy_by
 def test_kl_cap_halves_the_actors_move_until_the_batch_moved_the_policy_by_at_most_it(composed):
     """With ``kl_cap`` the actor ends at start + move / 2^k, the move being the one an uncapped
     twin (same seed, same batch) takes, k the fewest halvings that bring the closed-form KL
-    within the cap; the rate adapts to the whole move's KL; the critic moves as the twin's."""
+    within the cap; the rate adapts to the whole move's KL (with a target equal to it, the rate
+    stays, where the pulled-back KL, below half the target, would raise it); the critic moves
+    as the twin's."""
     import copy
 
     twin, batch, _ = agent_and_batch(composed, "kinematic")
@@ -486,7 +488,9 @@ def test_kl_cap_halves_the_actors_move_until_the_batch_moved_the_policy_by_at_mo
     full_kl = policy_kl_by_hand(start, twin.actor, batch)
     assert full_kl > 1e-5
     cap = full_kl / 30  # the KL falls about 4x a halving: 3 halvings at least
-    agent, same, _ = agent_and_batch(composed, "kinematic", f"algo.kl_cap={cap}")
+    agent, same, _ = agent_and_batch(
+        composed, "kinematic", f"algo.kl_cap={cap}", f"algo.target_kl={full_kl}"
+    )
     assert torch.equal(same["observation"], batch["observation"])
     stats = agent.learn(same.clone(), frames=16)
     k = stats["kl_halvings"]
@@ -505,7 +509,7 @@ def test_kl_cap_halves_the_actors_move_until_the_batch_moved_the_policy_by_at_mo
     assert policy_kl_by_hand(start, halfway(k), batch) <= cap
     assert policy_kl_by_hand(start, halfway(k - 1), batch) > cap
     assert stats["kl"] == pytest.approx(policy_kl_by_hand(start, agent.actor, batch), rel=1e-2)
-    assert agent.adapted_actor_lr == pytest.approx(twin.adapted_actor_lr)
+    assert agent.adapted_actor_lr == 1e-3  # the whole step's KL is the target: unchanged
     for p, q in zip(agent.critic.parameters(), twin.critic.parameters(), strict=True):
         torch.testing.assert_close(p, q)
     # at most kl_cap_halvings; a cap the move stays within takes none
@@ -513,6 +517,8 @@ def test_kl_cap_halves_the_actors_move_until_the_batch_moved_the_policy_by_at_mo
         composed, "kinematic", f"algo.kl_cap={cap}", "algo.kl_cap_halvings=1"
     )
     assert agent.learn(same.clone(), frames=16)["kl_halvings"] == 1
+    for p, q in zip(agent.actor.parameters(), halfway(1).parameters(), strict=True):
+        torch.testing.assert_close(p, q)
     agent, same, _ = agent_and_batch(composed, "kinematic", f"algo.kl_cap={2 * full_kl}")
     assert agent.learn(same.clone(), frames=16)["kl_halvings"] == 0
     for p, q in zip(agent.actor.parameters(), twin.actor.parameters(), strict=True):

@@ -87,8 +87,9 @@ class OnPolicyConfig(common.ExecutionConfig):
     kl_max_lr: float = ranged(1e-2, gt=0)
     # a batch whose gradient steps moved the policy by more than this KL (nats, as target_kl)
     # is pulled back along its step: the actor's parameters go half-way back to where the batch
-    # found them, again while the KL stays above, at most kl_cap_halvings times (TRPO's
-    # backtracking line search); target_kl's rate still adapts to the whole step's KL; None: no cap
+    # found them, again while the KL stays above, at most kl_cap_halvings times (the KL half of
+    # TRPO's backtracking line search; no check that the objective improved, and Adam's moments
+    # keep the whole step); target_kl's rate still adapts to the whole step's KL; None: no cap
     kl_cap: float | None = ranged(None, gt=0)
     kl_cap_halvings: int = ranged(10, ge=1)
     anneal_lr: bool = False  # decay lr linearly to 0 over lr_annealing_frames
@@ -286,10 +287,10 @@ def pull_back(
     before: torch.distributions.Distribution,
     batch: TensorDictBase,
     kl: float,
-) -> tuple[float, int]:
+) -> tuple[float, float]:
     """Halve the actor's move on a batch (``params`` from ``start``) while the policy's KL from
     ``before`` on the batch exceeds ``kl_cap``, at most ``kl_cap_halvings`` times; the KL it
-    ends at and the halvings taken."""
+    ends at and the number of halvings taken (a float, as every logged stat)."""
     moves = [p - s for p, s in zip(params, start, strict=True)]
     fraction, halvings = 1.0, 0
     while kl > cfg.kl_cap and halvings < cfg.kl_cap_halvings:
@@ -297,7 +298,7 @@ def pull_back(
         for p, s, move in zip(params, start, moves, strict=True):
             p.copy_(s + fraction * move)
         kl = mean_kl(before, policy_distribution(actor, batch))
-    return kl, halvings
+    return kl, float(halvings)
 
 
 class OnPolicyAgent(common.CollectingAgent):
