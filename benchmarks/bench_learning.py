@@ -68,6 +68,7 @@ def main() -> None:
                 "solved_at_frames": counters.get("solved_at_frames"),
                 "solved_at_s": counters.get("solved_at_s"),
                 "frames": counters["frames"],
+                "restarts": counters.get("restarts", 0),  # algo.restart_frames
                 "wall_s": round(wall_s, 1),
                 "success_rate": train_set["success_rate"],  # reached, no collision
                 "reach_rate": train_set["reach_rate"],

@@ -547,18 +547,20 @@ def test_an_a2c_run_saved_before_the_adaptive_rate_reads_back_without_it():
     from usv_rl.saved_config import read_saved_config
 
     old = asdict(A2CConfig())
-    del old["target_kl"]
+    del old["target_kl"], old["restart_frames"], old["max_restarts"]
     old["anneal_lr"] = True
     back = read_saved_config({"algo": old})
     assert back.algo.target_kl is None and back.algo.anneal_lr is True
-    assert read_saved_config({"algo": asdict(A2CConfig())}).algo.target_kl == 0.01
+    assert back.algo.restart_frames is None  # saved before the restarts: none, as it trained
+    now = read_saved_config({"algo": asdict(A2CConfig())}).algo
+    assert now.target_kl == 0.01 and now.restart_frames == 1_500_000
 
 
 def test_random_warmup_batches_are_not_learned(composed):
     agent, batch, _ = agent_and_batch(composed, "discrete5")
     agent.random_frames = 32
     before = [p.detach().clone() for p in agent.loss.parameters()]
-    assert set(agent.learn(batch, frames=32)) == {"lr", "actor_lr"}  # frames 16..31: random
+    assert set(agent.learn(batch, frames=32)) == {"lr", "actor_lr", "restarts"}  # 16..31: random
     assert all(torch.equal(b, a) for b, a in zip(before, agent.loss.parameters(), strict=True))
     assert "loss_objective" in agent.learn(batch, frames=48)  # frames 32..47: the policy's
 
@@ -767,3 +769,87 @@ def test_the_collector_carries_the_correlated_noise_from_step_to_step(composed):
     now, before = eps[:, 1:][~fresh], eps[:, :-1][~fresh]
     corr = float((now * before).mean() / (now.square().mean() * before.square().mean()).sqrt())
     assert abs(corr - 0.8) < 0.1  # ~7,700 strongly correlated pairs: a standard error of ~0.03
+
+
+def test_restart_draws_new_networks_once_no_training_episode_reached_the_goal(
+    composed, monkeypatch
+):
+    """With ``restart_frames``, once that many frames have passed since the networks were drawn
+    and no training episode that ended reached the goal, actor and critic become the ones a
+    fresh draw from the same RNG state makes, Adam's moments go and the adapted rate starts
+    from ``actor_lr`` again; fewer frames, or one episode that reached the goal, leave them."""
+    drawn = []
+    make_actor = a2c.make_actor
+
+    def recording_make_actor(*args):  # the RNG state each draw starts from
+        drawn.append(torch.get_rng_state())
+        return make_actor(*args)
+
+    monkeypatch.setattr(a2c, "make_actor", recording_make_actor)
+    restart = ("algo.restart_frames=32", "algo.target_kl=0.01")
+    agent, batch, _ = agent_and_batch(composed, "kinematic", *restart)
+    assert not bool(batch["next", "done"].any())  # 4 steps of 500: no episode ended
+    stats = agent.learn(batch.clone(), frames=16)  # 16 frames since the draw: too few
+    assert stats["restarts"] == 0.0 and len(agent.optimizer.state) > 0
+    assert agent.adapted_actor_lr != 1e-3  # the first batch's KL moved the rate
+    old = [p.detach().clone() for p in agent.loss.parameters()]
+    stats = agent.learn(batch.clone(), frames=32)
+    assert stats["restarts"] == 1.0 and agent.restart["drawn_at_frames"] == 32
+    assert len(agent.optimizer.state) == 0 and agent.adapted_actor_lr is None
+    torch.set_rng_state(drawn[-1])  # the draw, by hand: a new actor, then a new critic
+    actor = make_actor(agent.cfg, agent.obs_dim, agent.action_spec)
+    critic = a2c.make_critic(agent.cfg, agent.obs_dim)
+    for p, q in zip(agent.actor.parameters(), actor.parameters(), strict=True):
+        assert torch.equal(p, q)
+    for p, q in zip(agent.critic.parameters(), critic.parameters(), strict=True):
+        assert torch.equal(p, q)
+    assert all(not torch.equal(p, q) for p, q in zip(old, agent.loss.parameters(), strict=True))
+    with torch.no_grad():  # the greedy policy the checks sail is the new actor
+        greedy = agent.greedy_policy(batch[:, 0].select("observation").clone())["action"]
+        loc = actor(batch[:, 0].select("observation").clone())["loc"]
+    torch.testing.assert_close(greedy, torch.tanh(loc))
+    stats = agent.learn(batch.clone(), frames=48)  # 16 frames since the draw: too few
+    assert stats["actor_lr"] == 1e-3 and stats["restarts"] == 1.0  # the rate from lr again
+    assert agent.learn(batch.clone(), frames=64)["restarts"] == 2.0  # 32 since: the second
+    assert agent.learn(batch.clone(), frames=128)["restarts"] == 2.0  # max_restarts (2) spent
+    # one episode that reached the goal: no restart however long the attempt runs
+    agent, batch, _ = agent_and_batch(composed, "kinematic", *restart)
+    batch["next", "done"][2, 1] = True
+    batch["next", "reached"][2, 1] = True
+    agent.learn(batch.clone(), frames=16)
+    batch["next", "done"][:] = False
+    assert agent.learn(batch.clone(), frames=1_000)["restarts"] == 0.0
+    assert agent.restart == {"restarts": 0, "drawn_at_frames": 0, "reached": True}
+
+
+def test_restart_bookkeeping_survives_a_checkpoint(composed):
+    agent, batch, _ = agent_and_batch(composed, "kinematic", "algo.restart_frames=16")
+    agent.learn(batch.clone(), frames=16)
+    resumed, _, _ = agent_and_batch(composed, "kinematic", "algo.restart_frames=16", seed=1)
+    resumed.load_state_dict(agent.state_dict())
+    assert resumed.restart == {"restarts": 1, "drawn_at_frames": 16, "reached": False}
+    saved = agent.state_dict()
+    del saved["restart"]  # a checkpoint from before restart_frames
+    resumed.load_state_dict(saved)
+    assert resumed.restart["restarts"] == 1  # kept as it was
+
+
+def test_training_prints_counts_and_extends_each_restart(tmp_path, capsys):
+    """Through the shared loop: episodes of 50 steps on the paper map never reach its goal,
+    so a restart every 256 frames up to ``max_restarts``, each printed and counted, each giving
+    the new networks the whole 512-frame budget: the run ends at 512 + 512 = 1,024 frames."""
+    from usv_rl import compose, training
+
+    quick = ["budget=smoke", "budget.eval_episodes=1", "budget.eval_maps=0", "env.max_steps=50"]
+    cfg = compose(
+        ["algo=a2c_smoke", "logger=none", *quick, "budget.total_frames=512"]
+        + ["algo.restart_frames=256", "algo.max_restarts=2"]
+    )
+    result = training.train(cfg, tmp_path / "run")
+    assert result.counters["restarts"] == 2 and result.counters["frames"] == 1024
+    assert result.counters["restarted_at_frames"] == 512
+    out = capsys.readouterr()
+    lines = [line for line in (out.out + out.err).splitlines() if line.startswith("restart at")]
+    assert [line.split()[2] for line in lines] == ["256", "512"]
+    assert "no training episode reached the goal in the last 256 frames" in lines[0]
+    assert lines[0].endswith("trained for 512 more frames")

@@ -125,6 +125,7 @@ def test_table4_reuses_a_run_saved_before_a_field_was_added(tmp_path):
     assert reused(without("budget", "check_shield_steps"))["method"] == "a2c"
     # read back as None, where the job has 0.01
     assert job.algo.target_kl == 0.01 and reused(without("algo", "target_kl")) is None
+    assert job.algo.restart_frames is not None and reused(without("algo", "restart_frames")) is None
     other = container(job)
     other["budget"]["solved_success_rate"] = 0.5  # a run of another config
     assert reused(other) is None

@@ -14,8 +14,9 @@ class BudgetConfig:
     """Training length, checkpoint cadence, greedy checks and the final greedy evaluation."""
 
     name: str = "default"
-    # env frames over all boats, at most; None: the learner's own algo.total_frames (the frames
-    # an off-policy learner needs are not an on-policy one's)
+    # env frames over all boats, at most, counted from the last restart (algo.restart_frames)
+    # if any; None: the learner's own algo.total_frames (the frames an off-policy learner needs
+    # are not an on-policy one's)
     total_frames: int | None = ranged(None, ge=1)
     max_episodes: int | None = ranged(None, ge=1)  # also stop after this many episodes (paper)
     max_minutes: float | None = ranged(15.0, gt=0)  # also stop after this much training time

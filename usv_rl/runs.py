@@ -214,6 +214,7 @@ def learner_run(cfg: Any, run_dir: Path, overrides: Sequence[str]) -> dict[str, 
         ship_tracks=ship_tracks,
         grid_paths=grid_paths,
         run_id=result.run_id,
+        counters=result.counters,  # frames, training time, restarts (algo.restart_frames)
     )
 
 

@@ -29,7 +29,8 @@ from usv_rl.traffic import TrafficConfig
 
 # Fields added to a learner's schema with a default that changes what a run does, and the
 # value that sails a run saved before them as it ran (where its saved config lacks the field).
-ADDED_SINCE_SAVED = {"a2c": {"target_kl": None}}  # e75f9f5: A2C's adaptive actor rate
+# e75f9f5: A2C's adaptive actor rate; then its restarts
+ADDED_SINCE_SAVED = {"a2c": {"target_kl": None, "restart_frames": None}}
 
 NODES = {
     "map": MapConfig,

@@ -192,12 +192,22 @@ def train(cfg: Any, run_dir: str | Path, overrides: Sequence[str] = ()) -> Train
             recheck_best(run)
             run.count_time()
         tick = time.perf_counter()
-        for batch in run.collector:
+        batches = run.collector if counters["frames"] < frames_target(cfg, counters) else ()
+        for batch in batches:
             frames = counters["frames"] + batch.numel()
             losses = run.agent.learn(batch, frames)
             run.collector.update_policy_weights_()  # collector processes: the new weights
             counters["iteration"] += 1  # counted once its learning has finished
             counters["frames"] = frames
+            if losses.get("restarts", 0) > counters.get("restarts", 0):  # algo.restart_frames
+                counters["restarts"] = int(losses["restarts"])
+                counters["restarted_at_frames"] = frames  # the new networks: a whole budget
+                run.bar.total = frames_target(cfg, counters)
+                run.bar.write(
+                    f"restart at {frames} frames: no training episode reached the goal in the"
+                    f" last {cfg.algo.restart_frames} frames; new networks, trained for"
+                    f" {run.bar.total - frames} more frames"
+                )
             finished = record_episodes(run, batch)
             elapsed, tick = time.perf_counter() - tick, time.perf_counter()
             log_iteration(run, batch, losses, finished, elapsed)
@@ -211,6 +221,8 @@ def train(cfg: Any, run_dir: str | Path, overrides: Sequence[str] = ()) -> Train
             if budget.max_episodes and counters["episodes"] >= budget.max_episodes:
                 break
             if budget.max_minutes and counters["train_s"] >= 60.0 * budget.max_minutes:
+                break
+            if counters["frames"] >= frames_target(cfg, counters):
                 break
         run.collector.shutdown()
         if budget.keep_best and eval_every and run.checked_at_frames != counters["frames"]:
@@ -290,8 +302,9 @@ def set_up(cfg: Any, run_dir: Path, overrides: list[str]) -> Run:
         logger.log_artifact(config_path)
         logger.log_artifact(write_json(machine(), run_dir / "machine.json"))
 
-        frames = budget.total_frames or cfg.algo.total_frames
-        total_frames = whole_batches(frames, cfg.algo.frames_per_batch)
+        target = frames_target(cfg, counters)
+        # restarts move the end (frames_target): such a run's collector is endless, the loop ends it
+        restartable = getattr(cfg.algo, "restart_frames", None) is not None
         workers = cfg.algo.collector_workers
         worker_envs = None
         if workers > 1:
@@ -300,12 +313,12 @@ def set_up(cfg: Any, run_dir: Path, overrides: list[str]) -> Run:
             )
         collector = agent.make_collector(
             env,
-            total_frames=max(total_frames - counters["frames"], 0),
+            total_frames=-1 if restartable else max(target - counters["frames"], 0),
             warmup=state is None,
             worker_envs=worker_envs,
         )
         logger.set_tags({CHECKPOINT_TAG: str(run_dir / CHECKPOINT_NAME)})  # resume=<run id>
-        bar = tqdm(total=total_frames, initial=counters["frames"], unit="frame", smoothing=0.1)
+        bar = tqdm(total=target, initial=counters["frames"], unit="frame", smoothing=0.1)
     except BaseException:
         if logger is not None:
             logger.end("FAILED")
@@ -320,6 +333,14 @@ def set_up(cfg: Any, run_dir: Path, overrides: list[str]) -> Run:
     for metrics, step in (state or {}).get("pending_metrics", []):
         run.log(metrics, step)  # what the checkpoint held for MLflow, less what MLflow has
     return run
+
+
+def frames_target(cfg: Any, counters: dict[str, Any]) -> int:
+    """The frames the run ends at: ``budget.total_frames`` (else ``algo.total_frames``) in
+    whole batches, counted from the last restart (``algo.restart_frames``), if any."""
+    frames = cfg.budget.total_frames or cfg.algo.total_frames
+    budget = whole_batches(frames, cfg.algo.frames_per_batch)
+    return budget + counters.get("restarted_at_frames", 0)
 
 
 def changed_check_fields(saved: dict[str, Any], cfg: Any) -> list[str]:

@@ -20,7 +20,9 @@ Per batch, with ``V`` the critic, ``r`` the env's reward times ``reward_scale``,
 
 ``A_t`` is standardised over the batch when ``normalize_advantage`` (the critic target is not).
 With ``target_kl`` the actor's rate is adapted after every batch to the KL between the policy
-before and after its gradient steps, on the batch's states (rsl_rl's adaptive schedule).
+before and after its gradient steps, on the batch's states (rsl_rl's adaptive schedule). With
+``restart_frames`` networks whose boats have not reached the goal once in that many frames are
+drawn again and train for the whole frame budget (:meth:`OnPolicyAgent.restart_if_stuck`).
 """
 
 from __future__ import annotations
@@ -109,6 +111,14 @@ class OnPolicyConfig(common.ExecutionConfig):
     # exploration: lag-one correlation of the sampling noise (usv_rl.algos.correlated_noise);
     # 0: a fresh draw every step
     noise_correlation: float = ranged(0.0, ge=0, lt=1)
+    # a random restart: once this many frames have passed since the networks were last drawn
+    # and none of the training episodes that ended in them reached the goal, actor, critic,
+    # Adam's moments and the adapted rate start again from new random weights (drawn on from
+    # the run's seed), as a local search restarts from a new point, and train for the whole
+    # frame budget (budget.total_frames, else total_frames) again, at most max_restarts times;
+    # None: never
+    restart_frames: int | None = ranged(None, ge=1)
+    max_restarts: int = ranged(2, ge=1)
     # collection: on-policy, no replay
     total_frames: int = ranged(1_000_000, ge=1)  # frames to train for, unless budget.total_frames
     num_envs: int = ranged(256, ge=1)
@@ -148,6 +158,10 @@ class A2CConfig(OnPolicyConfig):
     target_kl: float | None = ranged(0.01, gt=0)
     reward_scale: float = ranged(0.01, gt=0)
     total_frames: int = ranged(3_000_000, ge=1)
+    # networks whose boats have not reached the goal once in 1.5M frames (half the budget) are
+    # drawn again: seed 2 of Table 4 never arrived, its third draw learns (README, "A2C's
+    # restarts"); the seeds that arrive earlier train as without it, to the digit
+    restart_frames: int | None = ranged(1_500_000, ge=1)
 
 
 def make_actor(cfg: OnPolicyConfig, obs_dim: int, action_spec: TensorSpec) -> ProbabilisticActor:
@@ -307,9 +321,10 @@ class OnPolicyAgent(common.CollectingAgent):
 
     def __init__(self, cfg: OnPolicyConfig, env: EnvBase, build_loss: Callable) -> None:
         self.cfg, self.device = cfg, env.device
-        obs_dim = env.observation_spec["observation"].shape[-1]
-        self.actor = make_actor(cfg, obs_dim, env.action_spec).to(self.device)
-        self.critic = make_critic(cfg, obs_dim).to(self.device)
+        self.obs_dim = env.observation_spec["observation"].shape[-1]
+        self.action_spec, self.build_loss = env.action_spec, build_loss
+        self.actor = make_actor(cfg, self.obs_dim, env.action_spec).to(self.device)
+        self.critic = make_critic(cfg, self.obs_dim).to(self.device)
         self.loss = build_loss(cfg, self.actor, self.critic)
         self.optimizer = make_optimizer(cfg, self.loss)
         self.greedy_policy = common.GreedyPolicy(self.actor)
@@ -324,6 +339,9 @@ class OnPolicyAgent(common.CollectingAgent):
             self._policy = CorrelatedSampling(self.actor, cfg.noise_correlation, log_prob_key)
         self.random_frames = cfg.init_random_frames
         self.adapted_actor_lr: float | None = None  # with target_kl, from the first batch on
+        # restart_frames: restarts so far, the frames the networks were last drawn at, and
+        # whether a training episode has reached the goal since
+        self.restart = {"restarts": 0, "drawn_at_frames": 0, "reached": False}
         # one gradient step, compiled and under autocast as configured
         self.step = common.accelerated(gradient_step, cfg, self.device)
 
@@ -334,6 +352,35 @@ class OnPolicyAgent(common.CollectingAgent):
         return self._policy
 
     def learn(self, batch: TensorDictBase, frames: int) -> dict[str, float]:
+        """GAE on the batch, then the learner's gradient steps on it; then, with
+        ``restart_frames``, a restart where it is due."""
+        stats = self.update(batch, frames)
+        if self.cfg.restart_frames is not None:
+            self.restart_if_stuck(batch, frames)
+            stats["restarts"] = float(self.restart["restarts"])
+        return stats
+
+    def restart_if_stuck(self, batch: TensorDictBase, frames: int) -> None:
+        """Draw new networks when ``restart_frames`` have passed since the last draw and no
+        training episode that ended since reached the goal (``("next", "reached")``), at most
+        ``max_restarts`` times."""
+        done = batch["next", "done"].squeeze(-1)
+        if bool(batch["next", "reached"].reshape(done.shape)[done].any()):
+            self.restart["reached"] = True
+        since = frames - self.restart["drawn_at_frames"]
+        spent = self.restart["restarts"] >= self.cfg.max_restarts
+        if self.restart["reached"] or since < self.cfg.restart_frames or spent:
+            return
+        fresh_actor = make_actor(self.cfg, self.obs_dim, self.action_spec).to(self.device)
+        fresh_critic = make_critic(self.cfg, self.obs_dim).to(self.device)
+        fresh = self.build_loss(self.cfg, fresh_actor, fresh_critic)
+        self.loss.load_state_dict(fresh.state_dict())  # in place: the collector's actor too
+        self.optimizer.state.clear()  # Adam's moments and step counts
+        self.adapted_actor_lr = None  # target_kl: from actor_lr (or lr) again
+        self.restart["restarts"] += 1
+        self.restart["drawn_at_frames"] = frames
+
+    def update(self, batch: TensorDictBase, frames: int) -> dict[str, float]:
         """GAE on the batch, then the learner's gradient steps on it."""
         rates = learning_rates(self.cfg, frames)
         if self.cfg.target_kl is not None:
@@ -378,17 +425,20 @@ class OnPolicyAgent(common.CollectingAgent):
         raise NotImplementedError(type(self).__name__)
 
     def state_dict(self) -> dict[str, Any]:
-        """Actor and critic parameters, the optimiser state and the adapted actor rate."""
+        """Actor and critic parameters, the optimiser state, the adapted actor rate and the
+        restarts' bookkeeping."""
         return {
             "loss": self.loss.state_dict(),
             "optimizer": self.optimizer.state_dict(),
             "adapted_actor_lr": self.adapted_actor_lr,
+            "restart": dict(self.restart),
         }
 
     def load_state_dict(self, state: Mapping[str, Any]) -> None:
         """Restore what :meth:`state_dict` saved."""
         self.loss.load_state_dict(state["loss"])
         self.adapted_actor_lr = state.get("adapted_actor_lr")  # absent: saved before target_kl
+        self.restart = dict(state.get("restart", self.restart))  # absent: before restart_frames
         optimizer = state["optimizer"]
         if len(optimizer["param_groups"]) == 1:  # saved before the actor had a group of its own
             (group,) = optimizer["param_groups"]
