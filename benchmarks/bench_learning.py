@@ -6,7 +6,8 @@ target, over seeds.
 The target (budget.solved_*): collision-free greedy success in >= 95% of 20 jittered episodes,
 mean path within 10% of each map's exact shortest path, at most 3 turns. Each seed trains with
 the default config plus ``budget.eval_every`` greedy checks and stops when solved (or at
---max-frames, or after --max-minutes of training if given; no time limit otherwise), then
+--max-frames, counted from the last restart where ``algo.restart_frames`` restarts A2C, or
+after --max-minutes of training if given; no time limit otherwise), then
 runs the final evaluation (training map and 20 held-out random maps). Prints a table and writes
 outputs/benchmarks/learning.json.
 """

@@ -812,10 +812,13 @@ def test_restart_draws_new_networks_once_no_training_episode_reached_the_goal(
     assert stats["actor_lr"] == 1e-3 and stats["restarts"] == 1.0  # the rate from lr again
     assert agent.learn(batch.clone(), frames=64)["restarts"] == 2.0  # 32 since: the second
     assert agent.learn(batch.clone(), frames=128)["restarts"] == 2.0  # max_restarts (2) spent
-    # one episode that reached the goal: no restart however long the attempt runs
+    # a reached flag on a step that ends no episode does not count; one episode that reached
+    # the goal: no restart however long the networks run
     agent, batch, _ = agent_and_batch(composed, "kinematic", *restart)
-    batch["next", "done"][2, 1] = True
     batch["next", "reached"][2, 1] = True
+    agent.learn(batch.clone(), frames=16)
+    assert agent.restart["reached"] is False
+    batch["next", "done"][2, 1] = True
     agent.learn(batch.clone(), frames=16)
     batch["next", "done"][:] = False
     assert agent.learn(batch.clone(), frames=1_000)["restarts"] == 0.0
@@ -829,9 +832,26 @@ def test_restart_bookkeeping_survives_a_checkpoint(composed):
     resumed.load_state_dict(agent.state_dict())
     assert resumed.restart == {"restarts": 1, "drawn_at_frames": 16, "reached": False}
     saved = agent.state_dict()
-    del saved["restart"]  # a checkpoint from before restart_frames
-    resumed.load_state_dict(saved)
-    assert resumed.restart["restarts"] == 1  # kept as it was
+    del saved["restart"]  # a checkpoint from before restart_frames: never restarted
+    fresh, _, _ = agent_and_batch(composed, "kinematic", "algo.restart_frames=16", seed=1)
+    fresh.load_state_dict(saved)
+    assert fresh.restart == {"restarts": 0, "drawn_at_frames": 0, "reached": False}
+
+
+def test_actor_start_frames_and_annealing_count_from_the_restart(composed):
+    """After a restart at 32 frames the batch that ends at 48 is the new networks' first: with
+    ``actor_start_frames=16`` it trains the critic alone, and an annealed rate starts from lr."""
+    start = ("algo.restart_frames=32", "algo.actor_start_frames=16")
+    agent, batch, _ = agent_and_batch(composed, "kinematic", *start)
+    agent.learn(batch.clone(), frames=16)
+    assert agent.learn(batch.clone(), frames=32)["restarts"] == 1.0  # its actor trained
+    assert agent.learn(batch.clone(), frames=48)["actor_lr"] == 0.0  # frames 32..47 of the run
+    assert agent.learn(batch.clone(), frames=64)["actor_lr"] > 0.0
+    anneal = ("algo.restart_frames=32", "algo.target_kl=null", "algo.anneal_lr=true")
+    agent, batch, _ = agent_and_batch(composed, "kinematic", *anneal, "algo.lr_annealing_frames=64")
+    agent.learn(batch.clone(), frames=16)
+    agent.learn(batch.clone(), frames=32)
+    assert agent.learn(batch.clone(), frames=48)["lr"] == pytest.approx(1e-3 * (1 - 16 / 64))
 
 
 def test_training_prints_counts_and_extends_each_restart(tmp_path, capsys):
@@ -839,17 +859,36 @@ def test_training_prints_counts_and_extends_each_restart(tmp_path, capsys):
     so a restart every 256 frames up to ``max_restarts``, each printed and counted, each giving
     the new networks the whole 512-frame budget: the run ends at 512 + 512 = 1,024 frames."""
     from usv_rl import compose, training
+    from usv_rl.evaluation import train_set_name
 
     quick = ["budget=smoke", "budget.eval_episodes=1", "budget.eval_maps=0", "env.max_steps=50"]
     cfg = compose(
         ["algo=a2c_smoke", "logger=none", *quick, "budget.total_frames=512"]
-        + ["algo.restart_frames=256", "algo.max_restarts=2"]
+        + ["algo.restart_frames=256", "algo.max_restarts=2", "budget.eval_every=1"]
     )
     result = training.train(cfg, tmp_path / "run")
     assert result.counters["restarts"] == 2 and result.counters["frames"] == 1024
     assert result.counters["restarted_at_frames"] == 512
+    # every check fails alike, so the earliest ranks first; the networks of before are dropped
+    assert result.eval[train_set_name(cfg)]["policy_at_frames"] == 512
     out = capsys.readouterr()
     lines = [line for line in (out.out + out.err).splitlines() if line.startswith("restart at")]
     assert [line.split()[2] for line in lines] == ["256", "512"]
     assert "no training episode reached the goal in the last 256 frames" in lines[0]
-    assert lines[0].endswith("trained for 512 more frames")
+    assert lines[0].endswith("new networks, for up to 512 more frames")
+
+
+def test_a_resumed_run_ends_a_whole_budget_after_its_restart(tmp_path):
+    """The frame target after a restart survives the checkpoint: resumed with a larger budget,
+    the run ends that budget after its restart, with no restart more (max_restarts spent)."""
+    from usv_rl import compose, training
+
+    quick = ["budget=smoke", "budget.eval_episodes=1", "budget.eval_maps=0", "env.max_steps=50"]
+    common = ["algo=a2c_smoke", "logger=none", *quick]
+    common += ["algo.restart_frames=256", "algo.max_restarts=1"]
+    first = training.train(compose([*common, "budget.total_frames=512"]), tmp_path / "run")
+    assert first.counters["frames"] == 768 and first.counters["restarted_at_frames"] == 256
+    checkpoint = tmp_path / "run" / "checkpoint.pt"
+    resumed = compose([*common, "budget.total_frames=1024", f"resume={checkpoint}"])
+    again = training.train(resumed, tmp_path / "run")
+    assert again.counters["frames"] == 256 + 1024 and again.counters["restarts"] == 1

@@ -6,6 +6,8 @@ and logs the episodes that finished; every ``budget.eval_every`` iterations (Non
 (``budget.stop_when_solved``), and so do ``budget.max_episodes`` and ``budget.max_minutes`` of
 training time (summed over the sessions of a resumed run). The final evaluation sails the policy
 of the best greedy check (``budget.keep_best``; the last policy competes in one more check).
+An on-policy learner's restart (``algo.restart_frames``) gives its new networks the whole frame
+budget again and drops the best check of the networks before.
 Checkpoints are written every ``budget.checkpoint_every`` iterations, at the end, and on Ctrl-C /
 SIGTERM / SIGHUP (the MLflow run is then marked KILLED). The run ends with the final greedy
 evaluation (``eval.json``).
@@ -202,10 +204,11 @@ def train(cfg: Any, run_dir: str | Path, overrides: Sequence[str] = ()) -> Train
             if losses.get("restarts", 0) > counters.get("restarts", 0):  # algo.restart_frames
                 counters["restarts"] = int(losses["restarts"])
                 counters["restarted_at_frames"] = frames  # the new networks: a whole budget
+                run.best, run.checked_at_frames = None, None  # their checks pick the policy
                 run.bar.total = frames_target(cfg, counters)
                 run.bar.write(
                     f"restart at {frames} frames: no training episode reached the goal in the"
-                    f" last {cfg.algo.restart_frames} frames; new networks, trained for"
+                    f" last {cfg.algo.restart_frames} frames; new networks, for up to"
                     f" {run.bar.total - frames} more frames"
                 )
             finished = record_episodes(run, batch)

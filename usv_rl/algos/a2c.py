@@ -115,8 +115,9 @@ class OnPolicyConfig(common.ExecutionConfig):
     # and none of the training episodes that ended in them reached the goal, actor, critic,
     # Adam's moments and the adapted rate start again from new random weights (drawn on from
     # the run's seed), as a local search restarts from a new point, and train for the whole
-    # frame budget (budget.total_frames, else total_frames) again, at most max_restarts times;
-    # None: never
+    # frame budget (budget.total_frames, else total_frames) again, within budget.max_minutes of
+    # the whole run, at most max_restarts times; lr annealing and actor_start_frames start
+    # again with them, the greedy checks' kept policy too; None: never
     restart_frames: int | None = ranged(None, ge=1)
     max_restarts: int = ranged(2, ge=1)
     # collection: on-policy, no replay
@@ -341,7 +342,11 @@ class OnPolicyAgent(common.CollectingAgent):
         self.adapted_actor_lr: float | None = None  # with target_kl, from the first batch on
         # restart_frames: restarts so far, the frames the networks were last drawn at, and
         # whether a training episode has reached the goal since
-        self.restart = {"restarts": 0, "drawn_at_frames": 0, "reached": False}
+        self.restart: dict[str, int | bool] = {
+            "restarts": 0,
+            "drawn_at_frames": 0,
+            "reached": False,
+        }
         # one gradient step, compiled and under autocast as configured
         self.step = common.accelerated(gradient_step, cfg, self.device)
 
@@ -381,8 +386,10 @@ class OnPolicyAgent(common.CollectingAgent):
         self.restart["drawn_at_frames"] = frames
 
     def update(self, batch: TensorDictBase, frames: int) -> dict[str, float]:
-        """GAE on the batch, then the learner's gradient steps on it."""
-        rates = learning_rates(self.cfg, frames)
+        """GAE on the batch, then the learner's gradient steps on it. The rates' annealing and
+        ``actor_start_frames`` count the frames since the networks were drawn (restarts)."""
+        drawn_frames = frames - self.restart["drawn_at_frames"]  # frames: the run's, for warm-up
+        rates = learning_rates(self.cfg, drawn_frames)
         if self.cfg.target_kl is not None:
             if self.adapted_actor_lr is None:
                 self.adapted_actor_lr = min(max(rates[0], self.cfg.kl_min_lr), self.cfg.kl_max_lr)
@@ -390,7 +397,7 @@ class OnPolicyAgent(common.CollectingAgent):
         for group, lr in zip(self.optimizer.param_groups, rates, strict=True):
             group["lr"] = lr
         # a batch that starts within actor_start_frames trains the critic alone
-        train_actor = frames - batch.numel() >= self.cfg.actor_start_frames
+        train_actor = drawn_frames - batch.numel() >= self.cfg.actor_start_frames
         stats = {"lr": rates[1], "actor_lr": rates[0] if train_actor else 0.0}
         if frames - batch.numel() < self.random_frames:  # collected by the random policy
             return stats
