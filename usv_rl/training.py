@@ -202,15 +202,7 @@ def train(cfg: Any, run_dir: str | Path, overrides: Sequence[str] = ()) -> Train
             counters["iteration"] += 1  # counted once its learning has finished
             counters["frames"] = frames
             if losses.get("restarts", 0) > counters.get("restarts", 0):  # algo.restart_frames
-                counters["restarts"] = int(losses["restarts"])
-                counters["restarted_at_frames"] = frames  # the new networks: a whole budget
-                run.best, run.checked_at_frames = None, None  # their checks pick the policy
-                run.bar.total = frames_target(cfg, counters)
-                run.bar.write(
-                    f"restart at {frames} frames: no training episode reached the goal in the"
-                    f" last {cfg.algo.restart_frames} frames; new networks, for up to"
-                    f" {run.bar.total - frames} more frames"
-                )
+                record_restart(run, int(losses["restarts"]))
             finished = record_episodes(run, batch)
             elapsed, tick = time.perf_counter() - tick, time.perf_counter()
             log_iteration(run, batch, losses, finished, elapsed)
@@ -344,6 +336,21 @@ def frames_target(cfg: Any, counters: dict[str, Any]) -> int:
     frames = cfg.budget.total_frames or cfg.algo.total_frames
     budget = whole_batches(frames, cfg.algo.frames_per_batch)
     return budget + counters.get("restarted_at_frames", 0)
+
+
+def record_restart(run: Run, restarts: int) -> None:
+    """The agent drew new networks in this iteration: count it, give them a whole frame
+    budget, let their checks alone pick the kept policy, and say so."""
+    counters, frames = run.counters, run.counters["frames"]
+    counters["restarts"] = restarts
+    counters["restarted_at_frames"] = frames
+    run.best, run.checked_at_frames = None, None
+    run.bar.total = frames_target(run.cfg, counters)
+    run.bar.write(
+        f"restart at {frames} frames: no training episode reached the goal in the last"
+        f" {run.cfg.algo.restart_frames} frames; new networks, for up to"
+        f" {run.bar.total - frames} more frames"
+    )
 
 
 def changed_check_fields(saved: dict[str, Any], cfg: Any) -> list[str]:

@@ -369,12 +369,13 @@ class OnPolicyAgent(common.CollectingAgent):
         """Draw new networks when ``restart_frames`` have passed since the last draw and no
         training episode that ended since reached the goal (``("next", "reached")``), at most
         ``max_restarts`` times."""
+        if self.restart["reached"] or self.restart["restarts"] >= self.cfg.max_restarts:
+            return  # nothing left to decide: these networks stay
         done = batch["next", "done"].squeeze(-1)
         if bool(batch["next", "reached"].reshape(done.shape)[done].any()):
             self.restart["reached"] = True
         since = frames - self.restart["drawn_at_frames"]
-        spent = self.restart["restarts"] >= self.cfg.max_restarts
-        if self.restart["reached"] or since < self.cfg.restart_frames or spent:
+        if self.restart["reached"] or since < self.cfg.restart_frames:
             return
         fresh_actor = make_actor(self.cfg, self.obs_dim, self.action_spec).to(self.device)
         fresh_critic = make_critic(self.cfg, self.obs_dim).to(self.device)
