@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 import torch
+from matplotlib.figure import Figure
 from matplotlib.quiver import Quiver
 from PIL import Image
 
@@ -25,7 +26,7 @@ from usv_rl.evaluation import (
     validation_map_seed,
 )
 from usv_rl.maps import Map
-from usv_rl.plots import plot_path_grid
+from usv_rl.plots import plot_path_grid, plot_paths
 
 
 def straight_ahead(td):
@@ -323,3 +324,16 @@ def test_path_grid_panels_titles_and_marks():
         assert ax.get_legend() is None
     (legend,) = fig.legends
     assert {"with", "without"} <= {text.get_text() for text in legend.get_texts()}
+
+
+def test_a_panel_leaves_its_figures_layout_to_the_figure():
+    """plot_paths on a given axes draws the panel only: laying out the whole figure once per
+    panel made a 20-map grid take seconds, and the figure is laid out once at the end."""
+    m = Map(size=(10, 10), cell_size_m=5.0, start=(1, 1), goal=(9, 9), obstacles=[])
+    fig = Figure(figsize=(6, 3))
+    axes = fig.subplots(1, 2)
+    before = vars(fig.subplotpars).copy()
+    plot_paths(m, {"path": np.array([[1.0, 1.0], [5.0, 5.0]])}, ax=axes[0], title="panel")
+    assert vars(fig.subplotpars) == before
+    own = plot_paths(m, {"path": np.array([[1.0, 1.0], [5.0, 5.0]])}, title="alone")
+    assert vars(own.subplotpars) != vars(Figure().subplotpars)  # its own figure: laid out

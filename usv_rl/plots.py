@@ -80,7 +80,8 @@ def plot_paths(
     """The map (obstacles black, start red triangle, goal green star) with labelled paths [T, 2];
     ``flows`` (:func:`flows_of`): the current and wind drawn as arrows on the map."""
     colors = {**PATH_COLORS, **(colors or {})}
-    if ax is None:
+    own_figure = ax is None  # a panel of someone else's figure: that figure lays itself out
+    if own_figure:
         fig = Figure(figsize=(6, 6))
         ax = fig.subplots()
     else:
@@ -103,7 +104,8 @@ def plot_paths(
     ax.set_ylabel("y (cells)")
     ax.set_title(title or (m.name or "map"))
     ax.legend(loc="upper left", fontsize=8, framealpha=0.8)
-    fig.tight_layout()
+    if own_figure:
+        fig.tight_layout()
     return fig
 
 
