@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import re
 import shutil
 import subprocess
 import sys
@@ -267,6 +268,9 @@ def test_quick_run_writes_table_and_figures(quick_run):
     assert set(table["generalisation"]) == {"ddpg", "a2c", "astar", "lower_bound"}
     assert "| DDPG, paper |" in (out / "table4.md").read_text()
     assert "Traceback" not in result.stderr
+    # the table's progress: a line for each finished run (2 DDPG, 2 A2C, A*), in order
+    counts = re.findall(r"table4: (\d+) of (\d+) runs finished", result.stderr)
+    assert counts == [(str(k), "5") for k in range(1, 6)]
 
 
 def test_quick_run_draws_every_method_on_each_held_out_map(quick_run):

@@ -89,9 +89,20 @@ def run_jobs(jobs: list[tuple[Any, ...]], workers: int, out_dir: Path) -> list[d
     """Every job, ``workers`` at a time (1: in this process), in the order planned; the tables
     are rewritten after each run that ends, so a partial table is always on disk."""
     runs: list[dict[str, Any]] = []
+    started = time.perf_counter()
+
+    def finished(run: dict[str, Any]) -> None:  # the table's progress, a line a run
+        runs.append(run)
+        minutes = (time.perf_counter() - started) / 60
+        print(
+            f"table4: {len(runs)} of {len(jobs)} runs finished ({run['method']} seed"
+            f" {run['seed']}; {minutes:.1f} min in); the table so far: {out_dir / 'table4.md'}",
+            file=sys.stderr,
+        )
+
     if workers == 1:
         for job in jobs:
-            runs.append(one_run(*job))
+            finished(one_run(*job))
             write_tables(aggregate(runs), out_dir)
         return runs
     context = multiprocessing.get_context("spawn")  # no torch / OpenMP state forked
@@ -102,7 +113,7 @@ def run_jobs(jobs: list[tuple[Any, ...]], workers: int, out_dir: Path) -> list[d
         while pending:
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
             for future in done:
-                runs.append(future.result())  # a failed run stops the table, as at workers=1
+                finished(future.result())  # a failed run stops the table, as at workers=1
             write_tables(aggregate(runs), out_dir)
     except BaseException:  # Ctrl-C or a failed run: the running trainings stop as on SIGTERM
         for future in pending:
