@@ -302,11 +302,13 @@ def test_quick_run_rows_carry_held_out_success_and_path_ratio(quick_run):
     assert "success (no collision)" in header and "held-out path / bound" in header
 
 
-def test_the_extended_table_runs_every_learner(tmp_path, monkeypatch):
+def test_the_extended_table_runs_every_learner(tmp_path, monkeypatch, capsys):
     out = tmp_path / "out"
     args = ("preset=quick", "env.max_steps=60", "methods=[td3,sac,ppo,astar]", "seeds=[0]")
     # workers=1: in this process, one run after another (the quick run above used 2 workers)
     table4_in_process(monkeypatch, tmp_path, *args, "workers=1", f"out_dir={out}", "logger=none")
+    progress = re.findall(r"table4: (\d) of 4 runs finished \((\w+) seed", capsys.readouterr().err)
+    assert progress == [("1", "td3"), ("2", "sac"), ("3", "ppo"), ("4", "astar")]
     table = json.loads((out / "table4.json").read_text())
     assert [m for m in table if m in METHODS] == ["td3", "sac", "ppo", "astar"]
     md = (out / "table4.md").read_text()

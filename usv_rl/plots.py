@@ -78,7 +78,8 @@ def plot_paths(
     flows: Mapping[str, tuple[float, float]] | None = None,
 ) -> Figure:
     """The map (obstacles black, start red triangle, goal green star) with labelled paths [T, 2];
-    ``flows`` (:func:`flows_of`): the current and wind drawn as arrows on the map."""
+    ``flows`` (:func:`flows_of`): the current and wind drawn as arrows on the map. With ``ax``,
+    a panel drawn on it, its figure left for the caller to lay out."""
     colors = {**PATH_COLORS, **(colors or {})}
     own_figure = ax is None  # a panel of someone else's figure: that figure lays itself out
     if own_figure:

@@ -91,8 +91,9 @@ def run_jobs(jobs: list[tuple[Any, ...]], workers: int, out_dir: Path) -> list[d
     runs: list[dict[str, Any]] = []
     started = time.perf_counter()
 
-    def finished(run: dict[str, Any]) -> None:  # the table's progress, a line a run
+    def finished(run: dict[str, Any]) -> None:  # the tables rewritten, then a progress line
         runs.append(run)
+        write_tables(aggregate(runs), out_dir)
         minutes = (time.perf_counter() - started) / 60
         print(
             f"table4: {len(runs)} of {len(jobs)} runs finished ({run['method']} seed"
@@ -103,7 +104,6 @@ def run_jobs(jobs: list[tuple[Any, ...]], workers: int, out_dir: Path) -> list[d
     if workers == 1:
         for job in jobs:
             finished(one_run(*job))
-            write_tables(aggregate(runs), out_dir)
         return runs
     context = multiprocessing.get_context("spawn")  # no torch / OpenMP state forked
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_worker_init)
@@ -114,7 +114,6 @@ def run_jobs(jobs: list[tuple[Any, ...]], workers: int, out_dir: Path) -> list[d
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
             for future in done:
                 finished(future.result())  # a failed run stops the table, as at workers=1
-            write_tables(aggregate(runs), out_dir)
     except BaseException:  # Ctrl-C or a failed run: the running trainings stop as on SIGTERM
         for future in pending:
             future.cancel()
