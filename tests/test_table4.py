@@ -269,6 +269,7 @@ def test_quick_run_writes_table_and_figures(quick_run):
     assert "| DDPG, paper |" in (out / "table4.md").read_text()
     assert "Traceback" not in result.stderr
     # the table's progress: a line for each finished run (2 DDPG, 2 A2C, A*), in order
+    assert f"table4: 5 runs, 2 at a time, into {out}" in result.stderr
     counts = re.findall(r"table4: (\d+) of (\d+) runs finished", result.stderr)
     assert counts == [(str(k), "5") for k in range(1, 6)]
 
@@ -307,7 +308,9 @@ def test_the_extended_table_runs_every_learner(tmp_path, monkeypatch, capsys):
     args = ("preset=quick", "env.max_steps=60", "methods=[td3,sac,ppo,astar]", "seeds=[0]")
     # workers=1: in this process, one run after another (the quick run above used 2 workers)
     table4_in_process(monkeypatch, tmp_path, *args, "workers=1", f"out_dir={out}", "logger=none")
-    progress = re.findall(r"table4: (\d) of 4 runs finished \((\w+) seed", capsys.readouterr().err)
+    err = capsys.readouterr().err
+    assert f"table4: 4 runs, one after another, into {out}" in err
+    progress = re.findall(r"table4: (\d) of 4 runs finished \((\w+) seed", err)
     assert progress == [("1", "td3"), ("2", "sac"), ("3", "ppo"), ("4", "astar")]
     table = json.loads((out / "table4.json").read_text())
     assert [m for m in table if m in METHODS] == ["td3", "sac", "ppo", "astar"]

@@ -90,6 +90,8 @@ def run_jobs(jobs: list[tuple[Any, ...]], workers: int, out_dir: Path) -> list[d
     are rewritten after each run that ends, so a partial table is always on disk."""
     runs: list[dict[str, Any]] = []
     started = time.perf_counter()
+    at_once = "one after another" if workers == 1 else f"{workers} at a time"
+    print(f"table4: {len(jobs)} runs, {at_once}, into {out_dir}", file=sys.stderr)
 
     def finished(run: dict[str, Any]) -> None:  # the tables rewritten, then a progress line
         runs.append(run)
