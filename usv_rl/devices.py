@@ -4,7 +4,7 @@ machine a run ran on.
 ``device=cpu|cuda|cuda:N|mps`` is checked here once; everything else follows the env: the agent
 builds its networks, replay storage and collector on ``env.device`` (``usv_rl.algos``). Runs
 repeat to the digit on one machine only (another CPU's kernels round otherwise), so every run
-records :func:`machine` (``machine.json``; README, "Peer on seeds 1 and 2").
+records :func:`machine` (``machine.json``; docs/results/log.md, "Peer on seeds 1 and 2").
 """
 
 from __future__ import annotations

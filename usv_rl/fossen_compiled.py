@@ -20,10 +20,10 @@ import torch
 
 from usv_rl.dynamics import Flows, Fossen3DOFParams, fixed_flows, inverse_mass
 
-# numba's OpenMP pool where the system has one, else its own workqueue threads (README, "The
-# 3-DOF kernel's threads": on 2026-12-18 the workqueue pool ran the 4096-boat kernel no faster
-# than one thread and left the torch operations after it 7-12x slower than after one thread;
-# the OpenMP pool ran it 1.3-1.9x faster than one thread).
+# numba's OpenMP pool where the system has one, else its own workqueue threads
+# (docs/results/log.md, "The 3-DOF kernel's threads": on 2026-12-18 the workqueue pool ran
+# the 4096-boat kernel no faster than one thread and left the torch operations after it
+# 7-12x slower than after one thread; the OpenMP pool ran it 1.3-1.9x faster than one thread).
 if not {"NUMBA_THREADING_LAYER", "NUMBA_THREADING_LAYER_PRIORITY"} & set(os.environ):
     numba.config.THREADING_LAYER_PRIORITY = ["omp", "workqueue", "tbb"]  # a user's choice stands
 TWO_PI = 2.0 * math.pi

@@ -4,7 +4,7 @@
 # generator, the waves of Table 3 as in dynamic_disturbed; the observation is the paper's 19-D and
 # the boat's velocities through the water (u, v, r) and its course-over-ground error, which is
 # what a policy needs to see the drift it has to hold its course against (23-D; without the
-# default's turn sign, as its README figures were measured).
+# default's turn sign, as its figures in docs/results/log.md were measured).
 #   usv-train +experiment=disturbed_drawn
 defaults:
   - dynamic_disturbed

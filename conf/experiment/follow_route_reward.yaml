@@ -3,8 +3,8 @@
 # distance term measures the route instead of the straight line (as +experiment=shortest_route_reward)
 # and the yaw term the angle to the route's first node (the goal where it is in sight, else the
 # corner the route rounds first) instead of to the goal, so that neither term points into the
-# obstacle in between. A reward setting, so every learner in a table gets it alike (README,
-# "Exploring starts": how it did).
+# obstacle in between. A reward setting, so every learner in a table gets it alike (how it did:
+# docs/results/log.md, "Exploring starts: the results").
 #   usv-table4 +experiment=follow_route_reward
 reward:
   distance_measure: shortest_route

@@ -1,5 +1,5 @@
 # @package _global_
-# The tuning sweep every learner gets (README, "Fair tuning"): 2 x 2 = 4 configurations of
+# The tuning sweep every learner gets (docs/results/log.md, "Fair tuning"): 2 x 2 = 4 configurations of
 # its learning rate and its target-policy noise, on the tuning seed 100 (Table 4 reports seeds 0-4), default reward and budget:
 #   usv-train -m +experiment=tune_td3
 #   python benchmarks/bench_tuning.py outputs/multirun/<that sweep's folder>

@@ -57,7 +57,7 @@ class CriticLoss(StrEnum):
 @dataclass
 class OnPolicyConfig(common.ExecutionConfig):
     """What A2C and PPO share (Hydra node ``algo``): DDPG's network sizes, hundreds of boats
-    per batch, GAE (README, "Learners": how these defaults were found)."""
+    per batch, GAE (docs/results/log.md, "Learners": how these defaults were found)."""
 
     name: str = "a2c"
     # networks: actor 20 -> 256 -> 256 -> 2 x (loc, scale) or 5 logits; critic 20 -> 256 -> 256 -> 1
@@ -154,14 +154,15 @@ class A2CConfig(OnPolicyConfig):
     # the actor's rate held to a policy KL of 0.01 a batch, with PPO's reward scale, over 3M
     # frames: collision-free on seeds 0, 1, 3 and 4 of the paper map with the spread of 0.3 its
     # tuning sweep ranked first (0 and 4 with a spread of 1.0, none of the two without the KL
-    # schedule); the 1M-frame defaults of before reached the goal on none (README, "A2C with
-    # an adaptive rate", "A2C's spread from its sweep")
+    # schedule); the 1M-frame defaults of before reached the goal on none
+    # (docs/results/log.md, "A2C with an adaptive rate", "A2C's spread from its sweep")
     target_kl: float | None = ranged(0.01, gt=0)
     reward_scale: float = ranged(0.01, gt=0)
     total_frames: int = ranged(3_000_000, ge=1)
     # networks whose boats have not reached the goal once in 1.5M frames (half the budget) are
-    # drawn again: seed 2 of Table 4 never arrived, its third draw learns (README, "A2C's
-    # restarts"); the seeds that arrive earlier train as without it, to the digit
+    # drawn again: seed 2 of Table 4 never arrived, its third draw learns
+    # (docs/results/log.md, "A2C's restarts"); the seeds that arrive earlier train as without
+    # it, to the digit
     restart_frames: int | None = ranged(1_500_000, ge=1)
 
 

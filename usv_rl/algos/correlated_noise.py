@@ -3,8 +3,8 @@
 A2C and PPO explore by sampling their ``TanhNormal`` policy. Drawn afresh every step, the noise
 flips the rudder's sign every few steps, and under the default reward each flip past the turn
 threshold is a charged turn start; a boat that saturates its rudder and circles pays one. That
-makes circling the first thing their gradient finds (README, "Learners"). Here the standard
-normal behind each sample is an AR(1) process per boat instead::
+makes circling the first thing their gradient finds (docs/results/log.md, "Learners"). Here the
+standard normal behind each sample is an AR(1) process per boat instead::
 
     eps_0 ~ N(0, 1) at each episode start,   eps_t = rho eps_{t-1} + sqrt(1 - rho^2) xi_t
 

@@ -42,13 +42,13 @@ class DDPGConfig(replay.OffPolicyConfig):
     # weight * mean ||mu(s) - mu(s + e)||_2 over the sample, e ~ N(0, sigma^2) per observation
     # component, so nearby observations get nearby actions. Tried at 2.0, not the default: the
     # whole target on 4 of Table 4's seeds 0-4 (2 at 0), on 1 of seeds 5-8 (as at 0), in
-    # usv-table4 on 2 of 5, and ~30% slower (README, "DDPG's actor smoothness term")
+    # usv-table4 on 2 of 5, and ~30% slower (docs/results/log.md, "DDPG's actor smoothness term")
     actor_smoothness_weight: float = ranged(0.0, ge=0)
     actor_smoothness_sigma: float = ranged(0.05, gt=0)
     # 200k frames (within budget.max_minutes; a run stops at the first confirmed check that
     # meets the target), so that checks follow the end of the OU annealing: at 100k DDPG's final
     # evaluation met the whole target on none of Table 4's 5 seeds (seed 3: 1.1003 x the bound),
-    # at 200k on 2, with confirmed checks on 3 (README, Table 4)
+    # at 200k on 2, with confirmed checks on 3 (docs/results/log.md, "Table 4 (issue 11, 5 seeds)")
     total_frames: int = ranged(200_000, ge=1)
 
     def __post_init__(self) -> None:

@@ -30,11 +30,13 @@ class PPOConfig(a2c.OnPolicyConfig):
     """PPO hyperparameters (Hydra node ``algo``): A2C's, and the clip, epochs and minibatches."""
 
     name: str = "ppo"
-    # the best of its tuning sweep (seed 100), then collision-free on seeds 0-2 (README, "Fair
-    # tuning"): A2C's lr of 1e-3 and a starting spread of 1.0 before the tanh
+    # the best of its tuning sweep (seed 100), then collision-free on seeds 0-2
+    # (docs/results/log.md, "Fair tuning"): A2C's lr of 1e-3 and a starting spread of 1.0
+    # before the tanh
     init_scale: float = ranged(1.0, gt=0)
     # rewards x 0.01 before GAE, so that the critic fits values of a few units: at 1.0 PPO
-    # learned on 2 of seeds 0-2 of the paper map, at 0.01 on all 3 (README, "Learners")
+    # learned on 2 of seeds 0-2 of the paper map, at 0.01 on all 3 (docs/results/log.md,
+    # "Learners")
     reward_scale: float = ranged(0.01, gt=0)
     frames_per_batch: int = ranged(4096, ge=1)  # 16 steps per boat per batch
     eval_every: int = ranged(25, ge=0)  # a check every ~100k frames, as A2C's

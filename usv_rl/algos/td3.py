@@ -37,7 +37,7 @@ class TD3Config(ddpg.DDPGConfig):
 
     name: str = "td3"
     # TD3 keeps the replay learners' 100k frames, at which its Table 4 rows and tuning sweep were
-    # measured (README); DDPG's 200k was not tried with TD3
+    # measured (docs/results/log.md); DDPG's 200k was not tried with TD3
     total_frames: int = ranged(replay.OffPolicyConfig.total_frames, ge=1)
     policy_noise: float = ranged(0.2, ge=0)  # std of the target policy's action noise ...
     noise_clip: float = ranged(0.5, ge=0)  # ... clipped to +-this
