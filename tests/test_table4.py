@@ -3,13 +3,16 @@
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import math
 import re
 import shutil
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -242,6 +245,51 @@ def quick_run(tmp_path_factory):
     result = table4_cli(tmp, *args, timeout=900)
     assert result.returncode == 0, result.stderr[-4000:]
     return tmp, out, result
+
+
+def test_sigterm_stops_the_table_and_the_trainings_it_runs(tmp_path):
+    """SIGTERM to usv-table4 (a cluster's time limit, a plain kill) stops it as Ctrl-C does:
+    exit status 130, each training checkpointed, no worker left running. (Before, the table
+    died at once and its two trainings trained on, orphaned.)"""
+    psutil = pytest.importorskip("psutil")
+    out = tmp_path / "out"
+    args = ["preset=quick", "methods=[ddpg]", "seeds=[0,1]", "logger=none", f"out_dir={out}"]
+    args.append("budget.total_frames=100000000")  # both trainings still run when the signal comes
+    log = tmp_path / "table4.log"
+    with log.open("w") as sink:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "usv_rl.apps.table4", *args],
+            cwd=tmp_path,
+            env=sandbox_env(tmp_path),
+            stdout=sink,
+            stderr=subprocess.STDOUT,
+        )
+        workers = []
+        try:
+            checkpoints = [out / "ddpg" / f"seed{seed}" / "checkpoint.pt" for seed in (0, 1)]
+            deadline = time.monotonic() + 300
+            while not all(path.exists() for path in checkpoints):  # both are training
+                assert proc.poll() is None, log.read_text()[-3000:]
+                assert time.monotonic() < deadline, log.read_text()[-3000:]
+                time.sleep(0.5)
+            workers = psutil.Process(proc.pid).children(recursive=True)
+            assert len(workers) >= 2
+            proc.send_signal(signal.SIGTERM)
+            status = proc.wait(timeout=120)
+            _, alive = psutil.wait_procs(workers, timeout=30)
+            left = [process.pid for process in alive]
+        finally:  # nothing of this test trains on after it, whatever failed
+            if proc.poll() is None:
+                proc.kill()
+            for process in workers:
+                with contextlib.suppress(psutil.NoSuchProcess):
+                    process.kill()
+    assert status == 130, log.read_text()[-3000:]
+    assert not left, f"workers of the stopped table still running: {left}"
+    printed = log.read_text()
+    assert f"interrupted: finished runs and their table are in {out}" in printed
+    for path in checkpoints:  # each training stopped as on Ctrl-C: its checkpoint saved
+        assert f"interrupted: checkpoint saved to {path.resolve()}" in printed
 
 
 def test_quick_run_writes_table_and_figures(quick_run):

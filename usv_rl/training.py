@@ -189,7 +189,7 @@ def train(cfg: Any, run_dir: str | Path, overrides: Sequence[str] = ()) -> Train
     previous: dict[int, Any] = {}
     status = "FINISHED"
     try:
-        previous = {sig: signal.signal(sig, _raise_keyboard_interrupt) for sig in STOP_SIGNALS}
+        previous = {sig: signal.signal(sig, raise_keyboard_interrupt) for sig in STOP_SIGNALS}
         if run.best is not None and run.check_changes and eval_every:
             recheck_best(run)
             run.count_time()
@@ -608,5 +608,6 @@ def summary(result: TrainResult, cfg_logger: Any) -> str:
     return "\n".join(lines)
 
 
-def _raise_keyboard_interrupt(signum: int, frame: Any) -> None:  # SIGTERM -> the Ctrl-C path
+def raise_keyboard_interrupt(signum: int, frame: Any) -> None:
+    """A handler for :data:`STOP_SIGNALS`: SIGTERM and SIGHUP take the Ctrl-C path."""
     raise KeyboardInterrupt(f"signal {signum}")

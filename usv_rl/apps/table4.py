@@ -10,7 +10,8 @@
 
 Every override but the table's own keys applies to every method. Each run writes
 ``table4_run.json`` into ``<out_dir>/<method>/seed<k>/`` and the tables are rewritten after it,
-so a crash or Ctrl-C keeps what was done and a rerun of the same config reuses it; a seed
+so a crash, Ctrl-C, SIGTERM or SIGHUP keeps what was done (and stops the running trainings, each
+with its checkpoint) and a rerun of the same config reuses it; a seed
 folder of an unfinished run or another config is moved aside (``seed<k>.replaced-<time>``).
 """
 
@@ -51,6 +52,7 @@ from usv_rl.runs import (
     reusable,
 )
 from usv_rl.tracking import make_logger, nested_under
+from usv_rl.training import STOP_SIGNALS, raise_keyboard_interrupt
 
 
 @hydra_app("table4")
@@ -76,12 +78,18 @@ def cli(cfg: DictConfig) -> None:
     tags = {"algorithm": "table4", "map": cfg.map.name or str(cfg.map.source)}
     with make_logger(cfg.logger, tags=tags) as logger:
         logger.log_hparams({"methods": [str(m) for m in cfg.methods], "seeds": list(cfg.seeds)})
+        # SIGTERM (a cluster's time limit, kill) and SIGHUP stop the table as Ctrl-C does, so that
+        # the running trainings are stopped too and not left training on without their table
+        previous = {sig: signal.signal(sig, raise_keyboard_interrupt) for sig in STOP_SIGNALS}
         try:
             with nested_under(logger.run_id):  # the trainings become child runs of this one
                 runs = run_jobs(jobs, cfg.workers, out_dir)
         except KeyboardInterrupt:
             print(f"interrupted: finished runs and their table are in {out_dir}", file=sys.stderr)
             raise SystemExit(130) from None
+        finally:
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
         finish(runs, out_dir, cfg.smooth, logger)
 
 
