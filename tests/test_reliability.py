@@ -161,10 +161,8 @@ def test_kill_9_then_resume_logs_no_step_twice_and_a_live_run_is_not_resumed(
     assert steps == list(range(256, frames + 512 + 1, 256))  # each step once, none missing
 
 
-@pytest.mark.parametrize("stop", ["SIGINT", "SIGTERM", "SIGHUP"])
-def test_a_stop_signal_saves_what_finished_and_marks_the_run_killed(tmp_path, monkeypatch, stop):
-    """The third batch's learning is cut by the signal (Ctrl-C is SIGINT): the checkpoint holds
-    two iterations, MLflow their metrics, and the run is KILLED."""
+def stop_in_third_learn(monkeypatch: pytest.MonkeyPatch, stop) -> None:
+    """train()'s agent calls ``stop()`` at the start of its third learning step."""
     from usv_rl import training
 
     make_agent = training.make_agent
@@ -176,13 +174,22 @@ def test_a_stop_signal_saves_what_finished_and_marks_the_run_killed(tmp_path, mo
         def learn_then_stop(batch, frames):
             calls.append(frames)
             if len(calls) == 3:
-                os.kill(os.getpid(), getattr(signal, stop))
+                stop()
             return learn(batch, frames)
 
         agent.learn = learn_then_stop
         return agent
 
     monkeypatch.setattr(training, "make_agent", interrupted_agent)
+
+
+@pytest.mark.parametrize("stop", ["SIGINT", "SIGTERM", "SIGHUP"])
+def test_a_stop_signal_saves_what_finished_and_marks_the_run_killed(tmp_path, monkeypatch, stop):
+    """The third batch's learning is cut by the signal (Ctrl-C is SIGINT): the checkpoint holds
+    two iterations, MLflow their metrics, and the run is KILLED."""
+    from usv_rl import training
+
+    stop_in_third_learn(monkeypatch, lambda: os.kill(os.getpid(), getattr(signal, stop)))
     store = tmp_path / "store"
     cfg = compose(["algo=a2c_smoke", *QUICK, f"logger.store_dir={store}"])
     before = signal.getsignal(signal.SIGHUP)  # SIG_IGN under nohup, else SIG_DFL
@@ -201,6 +208,32 @@ def test_a_stop_signal_saves_what_finished_and_marks_the_run_killed(tmp_path, mo
     assert run.info.status == "KILLED"
     assert [m.step for m in client.get_metric_history(run.info.run_id, "frames")] == [256, 512]
     assert signal.getsignal(signal.SIGHUP) is before  # handlers restored
+
+
+def test_a_stop_that_a_library_turns_into_another_error_still_marks_the_run_killed(
+    tmp_path, monkeypatch
+):
+    """tensordict 0.14.3 turns a KeyboardInterrupt raised inside ``to_module`` (DDPG's loss)
+    into a RuntimeError on its way out; the stop is still a stop: exit 130, the iterations that
+    finished in the checkpoint, the run KILLED. Before, it was FAILED with a traceback."""
+    from usv_rl import training
+
+    def interrupt_turned_into_another_error():
+        try:
+            raise KeyboardInterrupt("signal 15")
+        except KeyboardInterrupt:  # what tensordict's context manager does with it
+            raise RuntimeError("Converting a tensordict to boolean value") from None
+
+    stop_in_third_learn(monkeypatch, interrupt_turned_into_another_error)
+    store = tmp_path / "store"
+    cfg = compose(["algo=a2c_smoke", *QUICK, f"logger.store_dir={store}"])
+    with pytest.raises(SystemExit) as stopped:
+        training.train(cfg, tmp_path / "run")
+    assert stopped.value.code == 130
+    state = torch.load(tmp_path / "run" / "checkpoint.pt", weights_only=False)
+    assert state["counters"]["iteration"] == 2
+    _, run = only_run(store)
+    assert run.info.status == "KILLED"
 
 
 # ------------------------------------------------------------------ 4. the env never breaks

@@ -249,13 +249,15 @@ def quick_run(tmp_path_factory):
 
 def test_sigterm_stops_the_table_and_the_trainings_it_runs(tmp_path):
     """SIGTERM to usv-table4 (a cluster's time limit, a plain kill) stops it as Ctrl-C does:
-    exit status 130, each training checkpointed, no worker left running. (Before, the table
-    died at once and its two trainings trained on, orphaned.)"""
+    exit status 130, each running training checkpointed, no worker left, and no queued run
+    started. (Before, the table died at once and its two trainings trained on, orphaned.)"""
     psutil = pytest.importorskip("psutil")
     out = tmp_path / "out"
-    args = ["preset=quick", "methods=[ddpg]", "seeds=[0,1]", "logger=none", f"out_dir={out}"]
-    args.append("budget.total_frames=100000000")  # both trainings still run when the signal comes
+    args = ["preset=quick", "methods=[ddpg]", "seeds=[0,1,2,3]", "workers=2", "logger=none"]
+    # both first trainings still run when the signal comes; the pool has queued the third
+    args += [f"out_dir={out}", "budget.total_frames=100000000", "budget.max_minutes=3"]
     log = tmp_path / "table4.log"
+    workers: list = []
     with log.open("w") as sink:
         proc = subprocess.Popen(
             [sys.executable, "-m", "usv_rl.apps.table4", *args],
@@ -264,7 +266,6 @@ def test_sigterm_stops_the_table_and_the_trainings_it_runs(tmp_path):
             stdout=sink,
             stderr=subprocess.STDOUT,
         )
-        workers = []
         try:
             checkpoints = [out / "ddpg" / f"seed{seed}" / "checkpoint.pt" for seed in (0, 1)]
             deadline = time.monotonic() + 300
@@ -280,6 +281,7 @@ def test_sigterm_stops_the_table_and_the_trainings_it_runs(tmp_path):
             left = [process.pid for process in alive]
         finally:  # nothing of this test trains on after it, whatever failed
             if proc.poll() is None:
+                workers += psutil.Process(proc.pid).children(recursive=True)
                 proc.kill()
             for process in workers:
                 with contextlib.suppress(psutil.NoSuchProcess):
@@ -290,6 +292,7 @@ def test_sigterm_stops_the_table_and_the_trainings_it_runs(tmp_path):
     assert f"interrupted: finished runs and their table are in {out}" in printed
     for path in checkpoints:  # each training stopped as on Ctrl-C: its checkpoint saved
         assert f"interrupted: checkpoint saved to {path.resolve()}" in printed
+    assert not (out / "ddpg" / "seed2").exists() and not (out / "ddpg" / "seed3").exists()
 
 
 def test_quick_run_writes_table_and_figures(quick_run):

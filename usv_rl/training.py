@@ -225,8 +225,14 @@ def train(cfg: Any, run_dir: str | Path, overrides: Sequence[str] = ()) -> Train
             run.count_time()
         run.save()
         return finish(run)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, Exception) as err:
+        if not stopped_by_interrupt(err):
+            status = "FAILED"
+            run.write_checkpoint()  # MLflow may be what failed: no flush
+            raise
         status = "KILLED"
+        for sig in STOP_SIGNALS:  # a second signal (the process group's, then usv-table4's own)
+            signal.signal(sig, signal.SIG_IGN)  # must not cut the checkpoint short
         run.count_time()
         path = run.write_checkpoint()
         try:
@@ -237,10 +243,6 @@ def train(cfg: Any, run_dir: str | Path, overrides: Sequence[str] = ()) -> Train
         run.bar.close()
         print(f"interrupted: checkpoint saved to {path}; resume={path}", file=sys.stderr)
         raise SystemExit(130) from None
-    except Exception:
-        status = "FAILED"
-        run.write_checkpoint()  # MLflow may be what failed: no flush
-        raise
     finally:
         run.bar.close()
         run.collector.shutdown(raise_on_error=False)  # collector processes too, on any exit
@@ -606,6 +608,18 @@ def summary(result: TrainResult, cfg_logger: Any) -> str:
     if result.run_id is not None:
         lines.append(f"MLflow run {result.run_id}: {ui_command(cfg_logger)}")
     return "\n".join(lines)
+
+
+def stopped_by_interrupt(err: BaseException) -> bool:
+    """Whether ``err`` is a KeyboardInterrupt or was raised while one was handled: tensordict
+    0.14.3's ``to_module`` turns one raised inside it into a RuntimeError on its way out (2 of 14
+    SIGTERMs sent to a DDPG training here), and that is still a stop, not a failure."""
+    seen: BaseException | None = err
+    while seen is not None:
+        if isinstance(seen, KeyboardInterrupt):
+            return True
+        seen = seen.__context__
+    return False
 
 
 def raise_keyboard_interrupt(signum: int, frame: Any) -> None:

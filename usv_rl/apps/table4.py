@@ -78,10 +78,13 @@ def cli(cfg: DictConfig) -> None:
     tags = {"algorithm": "table4", "map": cfg.map.name or str(cfg.map.source)}
     with make_logger(cfg.logger, tags=tags) as logger:
         logger.log_hparams({"methods": [str(m) for m in cfg.methods], "seeds": list(cfg.seeds)})
-        # SIGTERM (a cluster's time limit, kill) and SIGHUP stop the table as Ctrl-C does, so that
-        # the running trainings are stopped too and not left training on without their table
-        previous = {sig: signal.signal(sig, raise_keyboard_interrupt) for sig in STOP_SIGNALS}
+        previous = {}
         try:
+            # SIGTERM (a cluster's time limit, kill) and SIGHUP stop the table as Ctrl-C does, so
+            # that its trainings stop too; a signal ignored already (nohup's SIGHUP) stays so
+            for sig in STOP_SIGNALS:
+                if signal.getsignal(sig) is not signal.SIG_IGN:
+                    previous[sig] = signal.signal(sig, raise_keyboard_interrupt)
             with nested_under(logger.run_id):  # the trainings become child runs of this one
                 runs = run_jobs(jobs, cfg.workers, out_dir)
         except KeyboardInterrupt:
@@ -124,7 +127,7 @@ def run_jobs(jobs: list[tuple[Any, ...]], workers: int, out_dir: Path) -> list[d
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
             for future in done:
                 finished(future.result())  # a failed run stops the table, as at workers=1
-    except BaseException:  # Ctrl-C or a failed run: the running trainings stop as on SIGTERM
+    except BaseException:  # Ctrl-C, SIGTERM, SIGHUP or a failed run: the trainings stop
         for future in pending:
             future.cancel()
         for process in list(getattr(pool, "_processes", {}).values()):
@@ -138,8 +141,15 @@ def run_jobs(jobs: list[tuple[Any, ...]], workers: int, out_dir: Path) -> list[d
 
 def _worker_init() -> None:
     """A worker ignores Ctrl-C (the terminal sends it to every process): the parent, which
-    sees it too, stops the running trainings with SIGTERM, once."""
+    sees it too, stops the running trainings with SIGTERM."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+class _Stop:
+    """Set in a process once one of its runs was stopped by a signal: the pool has already
+    handed each worker its next run, which then ends at once instead of training."""
+
+    requested = False
 
 
 def planned_jobs(cfg: DictConfig, user: list[str], out_dir: Path) -> list[tuple[Any, ...]]:
@@ -162,6 +172,17 @@ def planned_jobs(cfg: DictConfig, user: list[str], out_dir: Path) -> list[tuple[
 
 def one_run(method: str, job: DictConfig, run_dir: Path, overrides: list[str]) -> dict[str, Any]:
     """A method's seed: reused from an earlier run of the same config, or run now."""
+    if _Stop.requested:
+        raise SystemExit(130)
+    try:
+        return _one_run(method, job, run_dir, overrides)
+    except (KeyboardInterrupt, SystemExit):  # train() stopped by Ctrl-C, SIGTERM or SIGHUP
+        _Stop.requested = True
+        raise
+
+
+def _one_run(method: str, job: DictConfig, run_dir: Path, overrides: list[str]) -> dict[str, Any]:
+    """:func:`one_run` itself."""
     run = reusable(run_dir, job)
     if run is not None:
         print(f"table4: reusing {run_dir / RUN_FILE}", file=sys.stderr)
