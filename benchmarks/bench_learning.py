@@ -9,7 +9,9 @@ the default config plus ``budget.eval_every`` greedy checks and stops when solve
 --max-frames, counted from the last restart where ``algo.restart_frames`` restarts A2C, or
 after --max-minutes of training if given; no time limit otherwise), then
 runs the final evaluation (training map and 20 held-out random maps). Prints a table and writes
-outputs/benchmarks/learning.json.
+outputs/benchmarks/learning.json. Each seed trains in ``<out's folder>/learning/<tag>-seed<S>``,
+the tag being the learner's name unless --tag gives one, so that two learners' runs beside one
+another never share a folder. A bad override prints one line and exits with status 2.
 """
 
 from __future__ import annotations
@@ -23,9 +25,16 @@ import numpy as np
 import torch
 
 from usv_rl import compose
+from usv_rl.config import exit_with
+from usv_rl.errors import UsvConfigError
 from usv_rl.evaluation import HELD_OUT, train_set_name
 from usv_rl.tracking import git_commit, provenance
 from usv_rl.training import train
+
+
+def run_folder(out: str, tag: str | None, learner: str, seed: int) -> Path:
+    """Where one seed trains: ``<out's folder>/learning/<tag or learner>-seed<seed>``."""
+    return Path(out).parent / "learning" / f"{tag or learner}-seed{seed}"
 
 
 def main() -> None:
@@ -38,13 +47,24 @@ def main() -> None:
     )
     parser.add_argument("--max-minutes", type=float, default=None, help="default: no limit")
     parser.add_argument("--out", default="outputs/benchmarks/learning.json")
-    parser.add_argument("--tag", default="default")
+    parser.add_argument("--tag", default=None, help="default: the learner's name (algo.name)")
     parser.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. algo.replay=uniform")
     args = parser.parse_args()
 
+    try:
+        record = learn(args, commit)
+    except UsvConfigError as err:
+        exit_with(err)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(record, indent=2))
+    print(f"wrote {out}")
+
+
+def learn(args: argparse.Namespace, commit: str | None) -> dict:
+    """Train and evaluate every seed; print the table; the record to write."""
     rows = []
     for seed in args.seeds:
-        run_dir = Path(args.out).parent / "learning" / f"{args.tag}-seed{seed}"
         overrides = [
             f"seed={seed}",
             f"budget.total_frames={args.max_frames}",
@@ -55,6 +75,7 @@ def main() -> None:
             *args.overrides,
         ]
         cfg = compose(overrides)
+        run_dir = run_folder(args.out, args.tag, cfg.algo.name, seed)
         torch.manual_seed(seed)
         start = time.perf_counter()
         result = train(cfg, run_dir, overrides)
@@ -85,7 +106,7 @@ def main() -> None:
 
     learner = cfg.algo.name.upper()
     print(
-        f"\n{learner} on {cfg.map.name or cfg.map.source} ({args.tag}; overrides:"
+        f"\n{learner} on {cfg.map.name or cfg.map.source} ({args.tag or cfg.algo.name}; overrides:"
         f" {' '.join(args.overrides) or 'none'}); success: reached with no collision"
     )
     header = (
@@ -114,12 +135,8 @@ def main() -> None:
         else None,
     }
     print(json.dumps(summary))
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    record = {"tag": args.tag, "overrides": args.overrides, "rows": rows, **summary}
-    record |= provenance() | {"commit": commit}
-    out.write_text(json.dumps(record, indent=2))
-    print(f"wrote {out}")
+    record = {"tag": args.tag or cfg.algo.name, "overrides": args.overrides, "rows": rows}
+    return record | summary | provenance() | {"commit": commit}
 
 
 if __name__ == "__main__":
