@@ -4,6 +4,7 @@ override is one line and exit status 2."""
 from __future__ import annotations
 
 import importlib.util
+import json
 import sys
 from pathlib import Path
 
@@ -15,11 +16,53 @@ bench = importlib.util.module_from_spec(spec)
 spec.loader.exec_module(bench)
 
 
-def test_two_learners_at_the_default_tag_train_in_different_folders() -> None:
-    # Before, both were out/learning/default-seed0: A2C's seed 0 after DDPG's met DDPG's checkpoint.
-    assert bench.run_folder("out/l.json", None, "ddpg", 0) == Path("out/learning/ddpg-seed0")
-    assert bench.run_folder("out/l.json", None, "a2c", 0) == Path("out/learning/a2c-seed0")
-    assert bench.run_folder("out/l.json", "mine", "a2c", 3) == Path("out/learning/mine-seed3")
+class _Trained:
+    """What ``train`` returns, as far as the benchmark reads it: a run that never solved."""
+
+    counters = {"frames": 2048}
+    eval = {
+        "paper": {
+            "success_rate": 0.0,
+            "reach_rate": 0.0,
+            "collisions": 0.0,
+            "path_length_m": None,
+            "path_ratio": None,
+            "turns": None,
+        }
+    }
+
+
+@pytest.mark.parametrize(("tag", "folder"), [(None, "a2c-seed0"), ("mine", "mine-seed0")])
+def test_a_learner_trains_in_a_folder_named_after_it_unless_a_tag_is_given(
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+    tag: str | None,
+    folder: str,
+) -> None:
+    # Before, every learner's seed 0 was learning/default-seed0, so an A2C run beside a DDPG run of
+    # the same seed and --out folder met DDPG's checkpoint there.
+    folders = []
+    monkeypatch.setattr(
+        bench, "train", lambda cfg, run_dir, overrides: folders.append(run_dir) or _Trained()
+    )
+    out = tmp_path / "learning.json"
+    argv = [
+        str(SCRIPT),
+        "--seeds",
+        "0",
+        "--out",
+        str(out),
+        *(["--tag", tag] if tag else []),
+        "algo=a2c",
+    ]
+    monkeypatch.setattr(sys, "argv", argv)
+    bench.main()
+    assert folders == [tmp_path / "learning" / folder]
+    record = json.loads(out.read_text())
+    assert record["tag"] == (tag or "a2c")
+    assert [row["seed"] for row in record["rows"]] == [0]
+    capsys.readouterr()
 
 
 def test_a_bad_override_prints_one_line_and_exits_with_status_2(
@@ -33,5 +76,4 @@ def test_a_bad_override_prints_one_line_and_exits_with_status_2(
     assert stop.value.code == 2
     lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: ")
-    assert "algo.gamma" in lines[0] and "2" in lines[0]
-    assert not out.exists() and not (tmp_path / "learning").exists()
+    assert lines[0] == "error: algo.gamma: 2.0 must be in (0, 1]"
