@@ -25,7 +25,8 @@ from conftest import REPO, run_in_process, sandbox_env
 from mlflow import MlflowClient
 
 import usv_rl.gym_adapter  # noqa: F401  (registers usv_rl/USV-v0)
-from usv_rl import compose, make_env
+from usv_rl import compose, make_env, training
+from usv_rl.checkpoint import TRAINING_KEYS
 from usv_rl.config import ALGO_SCHEMAS, SCHEMAS
 from usv_rl.errors import UsvConfigError
 from usv_rl.fields import Range
@@ -117,8 +118,23 @@ def test_a_new_run_refuses_a_folder_with_another_runs_checkpoint(
     before = (run_dir / "checkpoint.pt").read_bytes()
     args = ["algo=a2c_smoke", *QUICK, f"hydra.run.dir={run_dir}", f"logger.store_dir={store}"]
     assert run_in_process(monkeypatch, tmp_path, "train", *args) == 2
-    assert one_error_line(capsys).startswith(f"error: hydra.run.dir: '{run_dir}' holds the")
+    run_id = torch.load(run_dir / "checkpoint.pt", weights_only=False)["run_id"]
+    assert one_error_line(capsys) == (
+        f"error: hydra.run.dir: '{run_dir}' holds another run's checkpoint (MLflow run {run_id});"
+        f" train in another folder, or resume={run_dir / 'checkpoint.pt'}"
+    )
     assert (run_dir / "checkpoint.pt").read_bytes() == before
+
+
+def test_a_folder_with_an_unlogged_runs_checkpoint_is_refused_without_a_run_id(tmp_path):
+    # A logger=none run's checkpoint has no MLflow run id: the line said "of run None".
+    torch.save({key: None for key in TRAINING_KEYS}, tmp_path / "checkpoint.pt")
+    with pytest.raises(UsvConfigError) as refused:
+        training.claim(compose(["logger=none"]), tmp_path, [])
+    assert str(refused.value) == (
+        f"hydra.run.dir: '{tmp_path}' holds another run's checkpoint (not logged to MLflow);"
+        f" train in another folder, or resume={tmp_path / 'checkpoint.pt'}"
+    )
 
 
 # ------------------------------------------------------------------ 3. killed runs
@@ -163,8 +179,6 @@ def test_kill_9_then_resume_logs_no_step_twice_and_a_live_run_is_not_resumed(
 
 def stop_in_third_learn(monkeypatch: pytest.MonkeyPatch, stop) -> None:
     """train()'s agent calls ``stop()`` at the start of its third learning step."""
-    from usv_rl import training
-
     make_agent = training.make_agent
 
     def interrupted_agent(cfg_algo, env):
@@ -187,8 +201,6 @@ def stop_in_third_learn(monkeypatch: pytest.MonkeyPatch, stop) -> None:
 def test_a_stop_signal_saves_what_finished_and_marks_the_run_killed(tmp_path, monkeypatch, stop):
     """The third batch's learning is cut by the signal (Ctrl-C is SIGINT): the checkpoint holds
     two iterations, MLflow their metrics, and the run is KILLED."""
-    from usv_rl import training
-
     stop_in_third_learn(monkeypatch, lambda: os.kill(os.getpid(), getattr(signal, stop)))
     store = tmp_path / "store"
     cfg = compose(["algo=a2c_smoke", *QUICK, f"logger.store_dir={store}"])
@@ -216,7 +228,6 @@ def test_a_stop_that_a_library_turns_into_another_error_still_marks_the_run_kill
     """tensordict 0.14.3 turns a KeyboardInterrupt raised inside ``to_module`` (DDPG's loss)
     into a RuntimeError on its way out; the stop is still a stop: exit 130, the iterations that
     finished in the checkpoint, the run KILLED. Before, it was FAILED with a traceback."""
-    from usv_rl import training
 
     def interrupt_turned_into_another_error():
         try:

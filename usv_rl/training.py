@@ -415,9 +415,10 @@ def claim(cfg: Any, run_dir: Path, locks: list[RunLock]) -> dict[str, Any] | Non
     if here.is_file() and here != source:
         other = load_checkpoint(here).get("run_id")
         if state is None or other != state["run_id"]:
+            whose = f"MLflow run {other}" if other else "not logged to MLflow"
             raise UsvConfigError(
-                f"hydra.run.dir: {str(run_dir)!r} holds the checkpoint of run {other}; train in"
-                f" another folder, or resume={here}"
+                f"hydra.run.dir: {str(run_dir)!r} holds another run's checkpoint ({whose}); train"
+                f" in another folder, or resume={here}"
             )
     return state
 
