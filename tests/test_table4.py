@@ -505,7 +505,7 @@ def test_bad_input_exits_2_with_one_line(case, tmp_path, capsys, monkeypatch):
 # ----------------------------------------------------------------------------------------------
 
 
-def test_the_imazu_section_averages_each_case_over_runs_then_over_cases(tmp_path):
+def test_the_imazu_section_averages_each_run_over_the_cases_then_over_runs(tmp_path):
     def traffic(success, separation, astern):
         rec = record("x", success, 0.0, 30.0, 600.0 if success else None, 0.0, bound=600.0)
         rec.update(
@@ -530,13 +530,21 @@ def test_the_imazu_section_averages_each_case_over_runs_then_over_cases(tmp_path
     case1 = table["imazu"]["imazu_01"]["ddpg"]
     assert case1["success_rate"]["mean"] == 0.5 and case1["min_separation_cells"]["mean"] == 7.0
     summary = table["imazu_summary"]
-    # ddpg: case means 0.5 and 0.0 -> 0.25; separations 7 and 2 -> 4.5; astern 0.5 and 0.0
+    # ddpg, each seed over its two cases: success 0.5 and 0.0, separation 6 and 3, astern 0.5
+    # and 0.0 (seed 1 has no value on case 2); then over the two seeds, with t(0.975, 1) =
+    # 12.706 times the standard deviation over sqrt(2): 0.25 +- 3.18, 4.5 +- 19.06
+    t_half = 12.706204736174707 / math.sqrt(2)
+    assert summary["ddpg"]["cases"] == 2
     assert summary["ddpg"]["success_rate"]["mean"] == 0.25
+    assert summary["ddpg"]["success_rate"]["ci95"] == pytest.approx(t_half * math.sqrt(0.125))
     assert summary["ddpg"]["min_separation_cells"]["mean"] == 4.5
-    assert summary["ddpg"]["colreg_astern"] == {"mean": 0.25, "ci95": None, "n": 2}
-    assert summary["astar_vo"]["success_rate"]["mean"] == 1.0
+    assert summary["ddpg"]["min_separation_cells"]["ci95"] == pytest.approx(t_half * math.sqrt(4.5))
+    assert summary["ddpg"]["colreg_astern"]["mean"] == 0.25
+    assert summary["ddpg"]["colreg_astern"]["n"] == 2
+    assert summary["astar_vo"]["success_rate"] == {"mean": 1.0, "ci95": None, "n": 1}
     md = table_markdown(table)
     assert "## Traffic: the 22 Imazu cases" in md
+    assert "| DDPG | 2 | 0.25 ± 3.18 |" in md
     assert "| A* + velocity obstacles | 2 | 1.00 |" in md
     assert "| imazu_02 | DDPG | 2 | 0.00 ± 0.00 |" in md
     write_tables(table, tmp_path)

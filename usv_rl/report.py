@@ -266,7 +266,7 @@ def aggregate(runs: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
             }
             for name in imazu_sets
         }
-        table["imazu_summary"] = imazu_summary(table["imazu"])
+        table["imazu_summary"] = imazu_summary(groups)
     table["notes"] = {"statistics": CI_NOTE, "methods": list(groups)}
     return table
 
@@ -276,26 +276,22 @@ def is_imazu(set_name: str) -> bool:
     return set_name.startswith(IMAZU_PREFIX)
 
 
-def imazu_summary(cases: Mapping[str, Mapping[str, Any]]) -> dict[str, dict[str, Any]]:
-    """Per method, each Imazu column's mean over the cases (of the per-case means over runs);
-    ``n``: the cases with a value."""
-    methods = {method for entries in cases.values() for method in entries}
+def imazu_summary(groups: Mapping[str, Sequence[Mapping[str, Any]]]) -> dict[str, dict[str, Any]]:
+    """Per method, each Imazu column as mean / ci95 / n over runs of each run's mean over the
+    cases it has a value for (``n``: the runs with a value; ``cases``: the cases sailed)."""
     summary = {}
-    for method in sorted(methods, key=_method_order):
-        entry: dict[str, Any] = {
-            "algorithm": method,
-            "cases": sum(1 for e in cases.values() if method in e),
-        }
+    for method, group in groups.items():
+        cases = sorted({name for run in group for name in run["eval"] if is_imazu(name)})
+        if not cases:
+            continue
+        entry: dict[str, Any] = {"algorithm": method, "cases": len(cases)}
         for key, _ in IMAZU_COLUMNS:
-            values = [
-                e[method][key]["mean"]
-                for e in cases.values()
-                if method in e
-                and isinstance(e[method].get(key), Mapping)
-                and e[method][key]["mean"] is not None
-            ]
-            entry[key] = {"mean": float(np.mean(values)) if values else None, "ci95": None,
-                          "n": len(values)}  # fmt: skip
+            per_run = []
+            for run in group:
+                values = [run["eval"][name].get(key) for name in cases if name in run["eval"]]
+                kept = [float(v) for v in values if v is not None and not math.isnan(float(v))]
+                per_run.append(float(np.mean(kept)) if kept else None)
+            entry[key] = mean_ci95(per_run)
         summary[method] = entry
     return summary
 
@@ -390,8 +386,8 @@ def imazu_markdown(table: Mapping[str, Any]) -> list[str]:
     lines = [
         "## Traffic: the 22 Imazu cases (open water, target ships on collision courses)",
         "",
-        "Per method, the mean over cases of each case's mean over runs; the COLREG scores are"
-        " pass rates over the encounters each applies to (docs/colreg.md).",
+        "Per method, mean and 95% half-width over runs of each run's mean over the cases; the"
+        " COLREG scores are pass rates over the encounters each applies to (docs/colreg.md).",
         "",
         "| method | cases " + header,
         rule,
