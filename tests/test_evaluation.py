@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 import torch
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.quiver import Quiver
 from PIL import Image
@@ -296,7 +297,7 @@ def test_a_set_of_several_maps_is_drawn_one_panel_per_map(tmp_path):
     cfg = compose(["budget.eval_episodes=2", "budget.eval_maps=3", "env.max_steps=5"])
     evaluate_policy_sets(cfg, straight_ahead, "straight", tmp_path)
     with Image.open(tmp_path / "trajectories.png") as single:
-        assert single.size == (720, 720)  # the training map: one 6-inch panel at 120 dpi
+        assert single.size == (936, 720)  # the training map: 7.8 x 6 in (its legend beside)
     with Image.open(tmp_path / "trajectories_held_out.png") as grid:
         assert grid.size == (3 * 360, 360)  # three 3-inch panels side by side
 
@@ -324,6 +325,21 @@ def test_path_grid_panels_titles_and_marks():
         assert ax.get_legend() is None
     (legend,) = fig.legends
     assert {"with", "without"} <= {text.get_text() for text in legend.get_texts()}
+
+
+def test_a_maps_own_figure_has_its_legend_beside_the_map_not_on_it():
+    """Inside the axes the legend hid the paper map's top-left obstacle (30-75, 265-300)."""
+    m = Map(size=(320, 320), cell_size_m=5.0, start=(20, 20), goal=(300, 300),
+            obstacles=[(30, 265, 75, 300)])  # fmt: skip
+    fig = plot_paths(m, {"ddpg": np.array([[20.0, 20.0], [300.0, 300.0]])}, title="paper")
+    FigureCanvasAgg(fig).draw()
+    ax = fig.axes[0]
+    legend, axes_box = ax.get_legend().get_window_extent(), ax.get_window_extent()
+    (x0, y0), (x1, y1) = ax.transData.transform([(30, 265), (75, 300)])
+    assert not (legend.x0 < x1 and legend.x1 > x0 and legend.y0 < y1 and legend.y1 > y0)
+    assert legend.x0 >= axes_box.x1  # right of the map
+    assert legend.x1 <= fig.bbox.x1  # and inside the picture
+    assert {"ddpg", "start", "goal"} <= {t.get_text() for t in ax.get_legend().get_texts()}
 
 
 def test_a_panel_leaves_its_figures_layout_to_the_figure():

@@ -82,8 +82,8 @@ def plot_paths(
     a panel drawn on it, its figure left for the caller to lay out."""
     colors = {**PATH_COLORS, **(colors or {})}
     own_figure = ax is None  # a panel of someone else's figure: that figure lays itself out
-    if own_figure:
-        fig = Figure(figsize=(6, 6))
+    if own_figure:  # the map square, its legend to the right of it, where it hides nothing
+        fig = Figure(figsize=(7.8, 6))
         ax = fig.subplots()
     else:
         fig = ax.figure
@@ -104,10 +104,17 @@ def plot_paths(
     ax.set_xlabel(f"x (cells of {m.cell_size_m:g} m)")
     ax.set_ylabel("y (cells)")
     ax.set_title(title or (m.name or "map"))
-    ax.legend(loc="upper left", fontsize=8, framealpha=0.8)
     if own_figure:
+        _legend_beside(ax)
         fig.tight_layout()
+    else:
+        ax.legend(loc="upper left", fontsize=8, framealpha=0.8)
     return fig
+
+
+def _legend_beside(ax) -> None:
+    """The axes' legend to the right of the map, outside it, so that it covers no obstacle."""
+    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, fontsize=8)
 
 
 def plot_path_grid(
@@ -193,7 +200,8 @@ def plot_encounter(
                         xytext=(4, -10), textcoords="offset points")  # fmt: skip
     ax.plot([], [], "--", color="0.45", label="target ships")
     ax.plot([], [], ":x", color="0.2", label="closest approach (cells)")
-    ax.legend(loc="upper left", fontsize=8, framealpha=0.8)
+    _legend_beside(ax)
+    fig.tight_layout()
     return fig
 
 
