@@ -1,4 +1,8 @@
-"""Per seed: the greedy checks of a PPO run (usv-train log), under collision -2 and -5."""
+"""Per seed: the greedy checks of a PPO run (usv-train log), under collision -2 and -5.
+
+The paths are where the runs of this folder's README wrote their logs and run folders:
+change them to yours. Writes the JSON to the path given as the one argument.
+"""
 import re, sys, json, statistics as st
 from pathlib import Path
 from scipy import stats
@@ -9,8 +13,6 @@ for c in ("2", "5"):
     for s in range(5):
         text = Path(f"/work/runs/ppo_checks/c{c}_s{s}.log").read_text(errors="replace")
         checks = [(int(f), float(a), float(b)) for f, a, b in pat.findall(text)]
-        reached = [ch for ch in checks if ch[2] > 0]
-        touched = sum(b - a for _, a, b in checks) / len(checks)  # share of episodes: reached but touched
         arrivals = sum(b for *_, b in checks)
         touched_of_arrivals = sum(b - a for _, a, b in checks) / arrivals if arrivals else None
         eval_ = json.loads(Path(f"/work/runs/ppo_checks/c{c}_s{s}/eval.json").read_text())
