@@ -27,7 +27,7 @@ from usv_rl.evaluation import (
     validation_map_seed,
 )
 from usv_rl.maps import Map
-from usv_rl.plots import plot_path_grid, plot_paths
+from usv_rl.plots import plot_encounter, plot_path_grid, plot_paths
 
 
 def straight_ahead(td):
@@ -340,6 +340,20 @@ def test_a_maps_own_figure_has_its_legend_beside_the_map_not_on_it():
     assert legend.x0 >= axes_box.x1  # right of the map
     assert legend.x1 <= fig.bbox.x1  # and inside the picture
     assert {"ddpg", "start", "goal"} <= {t.get_text() for t in ax.get_legend().get_texts()}
+
+
+def test_an_encounter_picture_draws_ships_and_closest_approach_with_the_legend_beside():
+    m = Map(size=(100, 100), cell_size_m=5.0, start=(10, 50), goal=(90, 50), obstacles=[])
+    own = np.array([[10.0, 50.0], [20.0, 50.0], [30.0, 50.0]])
+    ships = np.array([[[40.0, 50.0]], [[34.0, 50.0]], [[28.0, 53.0]]])  # [T, S, 2], one ship
+    fig = plot_encounter(m, {"ddpg": (own, ships, np.array([True]))}, title="case")
+    FigureCanvasAgg(fig).draw()
+    ax = fig.axes[0]
+    # the closest approach: step 2, (30, 50) to (28, 53), sqrt(13) = 3.6 cells
+    assert "3.6" in {t.get_text() for t in ax.texts}
+    labels = {t.get_text() for t in ax.get_legend().get_texts()}
+    assert {"ddpg", "target ships", "closest approach (cells)"} <= labels
+    assert ax.get_legend().get_window_extent().x0 >= ax.get_window_extent().x1
 
 
 def test_a_panel_leaves_its_figures_layout_to_the_figure():
