@@ -36,7 +36,6 @@ class _Trained:
 def test_a_learner_trains_in_a_folder_named_after_it_unless_a_tag_is_given(
     tmp_path: Path,
     monkeypatch: pytest.MonkeyPatch,
-    capsys: pytest.CaptureFixture[str],
     tag: str | None,
     folder: str,
 ) -> None:
@@ -62,7 +61,6 @@ def test_a_learner_trains_in_a_folder_named_after_it_unless_a_tag_is_given(
     record = json.loads(out.read_text())
     assert record["tag"] == (tag or "a2c")
     assert [row["seed"] for row in record["rows"]] == [0]
-    capsys.readouterr()
 
 
 def test_a_bad_override_prints_one_line_and_exits_with_status_2(

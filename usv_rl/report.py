@@ -289,8 +289,7 @@ def imazu_summary(groups: Mapping[str, Sequence[Mapping[str, Any]]]) -> dict[str
             per_run = []
             for run in group:
                 values = [run["eval"][name].get(key) for name in cases if name in run["eval"]]
-                kept = [float(v) for v in values if v is not None and not math.isnan(float(v))]
-                per_run.append(float(np.mean(kept)) if kept else None)
+                per_run.append(mean_ci95(values)["mean"])  # over the cases with a value
             entry[key] = mean_ci95(per_run)
         summary[method] = entry
     return summary
